@@ -1,0 +1,50 @@
+"""Small input checks shared by every module (raise :class:`InvalidInput`)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rwoa.errors import InvalidInput
+
+
+def finite_array(field: str, value, shape: tuple[int, ...] | None = None) -> np.ndarray:
+    """Return ``value`` as a float array, checking it is finite and, if given, its shape."""
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(field, value, "a finite numeric array") from exc
+    if shape is not None and array.shape != shape:
+        raise InvalidInput(field, value, f"an array of shape {shape}, not {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise InvalidInput(field, value, "finite values (no NaN or inf)")
+    return array
+
+
+def points(field: str, value, dim: int = 3) -> np.ndarray:
+    """Return a finite float array of shape ``(..., dim)``."""
+    array = finite_array(field, value)
+    if array.ndim == 0 or array.shape[-1] != dim:
+        raise InvalidInput(field, value, f"points of shape (..., {dim}), not {array.shape}")
+    return array
+
+
+def positive_scalar(field: str, value) -> float:
+    """Return ``value`` as a finite float > 0."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(field, value, "a finite number > 0") from exc
+    if not np.isfinite(number) or number <= 0.0:
+        raise InvalidInput(field, value, "a finite number > 0")
+    return number
+
+
+def nonnegative_scalar(field: str, value) -> float:
+    """Return ``value`` as a finite float >= 0."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(field, value, "a finite number >= 0") from exc
+    if not np.isfinite(number) or number < 0.0:
+        raise InvalidInput(field, value, "a finite number >= 0")
+    return number

@@ -1,0 +1,338 @@
+"""Superquadric obstacles (paper Eq 4-6) and motion models that give their state at time t.
+
+An :class:`Obstacle` is one snapshot: shape, pose and velocity at one instant. The
+distance function of Eq 5 is evaluated in the obstacle's own frame,
+
+    Gamma(x) = sum_i (x~_i / (eta_i a_i)) ** (2 p_i),   x~ = R^T (x - c),
+
+so ``Gamma = 1`` on the (margin-scaled) surface, ``> 1`` outside and ``< 1`` inside
+(Eq 4). Points are ``(..., 3)`` arrays, batch axes first.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple, Protocol, runtime_checkable
+
+import numpy as np
+
+from rwoa._validate import finite_array, points, positive_scalar
+from rwoa.errors import InvalidInput
+from rwoa.rotations import as_rotation_matrix, exp_so3, matrix_to_quat_wxyz
+
+
+def _vector3(field_name: str, value) -> np.ndarray:
+    return finite_array(field_name, value, (3,))
+
+
+def _per_axis(field_name: str, value) -> np.ndarray:
+    array = finite_array(field_name, value)
+    if array.ndim == 0:
+        return np.full(3, float(array))
+    if array.shape != (3,):
+        raise InvalidInput(field_name, value, "a scalar or a vector of 3 values")
+    return array
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """One convex superquadric obstacle at one instant.
+
+    Attributes:
+        center: Center ``c`` [m] in the world frame, (3,).
+        axes: Semi-axis lengths ``a_i`` [m] in the obstacle frame, (3,), all > 0 (Eq 5).
+        powers: Positive integer exponents ``p_i`` (Eq 5); 1 is an ellipsoid. (3,)
+        orientation: Unit quaternion ``(w, x, y, z)`` of the obstacle frame in the world
+            (a 3x3 rotation matrix is accepted and converted). (4,)
+        linear_velocity: World-frame velocity of the center [m/s], (3,) (Eq 11, ^L xi_c).
+        angular_velocity: World-frame angular velocity [rad/s], (3,) (Eq 11, ^R xi_c).
+        margin: Safety margin ``eta >= 1`` (Eq 8), a scalar or per obstacle axis (3,).
+        reactivity: ``sigma > 0`` (Eq 8).
+        smoothing: ``rho > 0`` (Eq 11).
+    """
+
+    center: np.ndarray
+    axes: np.ndarray
+    powers: np.ndarray = (1, 1, 1)  # type: ignore[assignment]
+    orientation: np.ndarray = (1.0, 0.0, 0.0, 0.0)  # type: ignore[assignment]
+    linear_velocity: np.ndarray = (0.0, 0.0, 0.0)  # type: ignore[assignment]
+    angular_velocity: np.ndarray = (0.0, 0.0, 0.0)  # type: ignore[assignment]
+    margin: np.ndarray | float = 1.0
+    reactivity: float = 1.0
+    smoothing: float = 1.0
+    rotation: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "center", _vector3("center", self.center))
+        axes = _vector3("axes", self.axes)
+        if np.any(axes <= 0):
+            raise InvalidInput("axes", self.axes, "three lengths > 0 [m]")
+        set_(self, "axes", axes)
+        powers = finite_array("powers", self.powers)
+        if powers.ndim == 0:
+            powers = np.full(3, float(powers))
+        if powers.shape != (3,) or np.any(powers < 1) or np.any(powers != np.round(powers)):
+            raise InvalidInput("powers", self.powers, "three positive integers (1 = ellipsoid)")
+        set_(self, "powers", powers.astype(int))
+        rotation = as_rotation_matrix(self.orientation)
+        set_(self, "rotation", rotation)
+        set_(self, "orientation", matrix_to_quat_wxyz(rotation))
+        set_(self, "linear_velocity", _vector3("linear_velocity", self.linear_velocity))
+        set_(self, "angular_velocity", _vector3("angular_velocity", self.angular_velocity))
+        margin = _per_axis("margin", self.margin)
+        if np.any(margin < 1.0):
+            raise InvalidInput("margin", self.margin, "eta >= 1, a scalar or 3 values")
+        set_(self, "margin", margin)
+        set_(self, "reactivity", positive_scalar("reactivity", self.reactivity))
+        set_(self, "smoothing", positive_scalar("smoothing", self.smoothing))
+
+    # --- Eq 5 -----------------------------------------------------------------------
+    def to_local(self, x: np.ndarray) -> np.ndarray:
+        """World points (..., 3) -> obstacle-frame offsets ``x~ = R^T (x - c)`` (..., 3)."""
+        return (np.asarray(x, dtype=float) - self.center) @ self.rotation
+
+    def scaled_axes(self, with_margin: bool = True) -> np.ndarray:
+        """Semi-axes of the surface ``Gamma = 1``: ``eta * a`` with the margin, else ``a``."""
+        return self.axes * self.margin if with_margin else self.axes
+
+    def gamma(self, x: np.ndarray, with_margin: bool = True) -> np.ndarray:
+        """Eq 5 at world points (..., 3) -> (...). With the margin, ``x~ / eta`` (Eq 8)."""
+        x = points("x", x)
+        u = self.to_local(x) / self.scaled_axes(with_margin)
+        return np.sum(u ** (2 * self.powers), axis=-1)
+
+    def normal(self, x: np.ndarray, with_margin: bool = True) -> np.ndarray:
+        """Eq 6: world-frame gradient of Gamma at points (..., 3) -> (..., 3), unnormalized.
+
+        It is zero only at the center.
+        """
+        x = points("x", x)
+        scale = self.scaled_axes(with_margin)
+        u = self.to_local(x) / scale
+        grad_local = 2 * self.powers * u ** (2 * self.powers - 1) / scale
+        return grad_local @ self.rotation.T
+
+    # --- Eq 11 ----------------------------------------------------------------------
+    def point_velocity(self, x: np.ndarray) -> np.ndarray:
+        """Velocity of the obstacle's material point at world points (..., 3) [m/s]:
+        ``v + omega x (x - c)`` (the velocity-shift term of Eq 11)."""
+        offset = np.asarray(x, dtype=float) - self.center
+        return self.linear_velocity + np.cross(self.angular_velocity, offset)
+
+    @property
+    def is_moving(self) -> bool:
+        return bool(np.any(self.linear_velocity) or np.any(self.angular_velocity))
+
+    def bounding_radius(self, with_margin: bool = True) -> float:
+        """Radius [m] of a sphere about the center that contains the obstacle.
+
+        A superquadric with powers >= 1 lies inside its axis box; an ellipsoid inside the
+        sphere of its largest axis.
+        """
+        axes = self.scaled_axes(with_margin)
+        if np.all(self.powers == 1):
+            return float(axes.max())
+        return float(np.linalg.norm(axes))
+
+    def with_pose(
+        self,
+        center: np.ndarray,
+        rotation: np.ndarray,
+        linear_velocity: np.ndarray,
+        angular_velocity: np.ndarray,
+    ) -> Obstacle:
+        """A copy at a new pose and velocity. Inputs are trusted (used by motion models
+        in hot loops): ``rotation`` must be a proper rotation matrix."""
+        new = object.__new__(Obstacle)
+        for name in ("axes", "powers", "margin", "reactivity", "smoothing"):
+            object.__setattr__(new, name, getattr(self, name))
+        object.__setattr__(new, "center", np.asarray(center, dtype=float))
+        object.__setattr__(new, "rotation", np.asarray(rotation, dtype=float))
+        object.__setattr__(new, "orientation", matrix_to_quat_wxyz(rotation))
+        object.__setattr__(new, "linear_velocity", np.asarray(linear_velocity, dtype=float))
+        object.__setattr__(new, "angular_velocity", np.asarray(angular_velocity, dtype=float))
+        return new
+
+
+# --- motion models ----------------------------------------------------------------------
+
+
+class MotionState(NamedTuple):
+    """Pose and velocity of an obstacle at one time."""
+
+    center: np.ndarray  # (3,) [m]
+    rotation: np.ndarray  # (3, 3) world <- obstacle
+    linear_velocity: np.ndarray  # (3,) [m/s]
+    angular_velocity: np.ndarray  # (3,) [rad/s], world frame
+
+
+@runtime_checkable
+class Motion(Protocol):
+    """Anything that gives an obstacle's pose and velocity at time ``t`` [s]."""
+
+    def state(self, t: float) -> MotionState: ...
+
+
+_ZERO3 = np.zeros(3)
+
+
+@dataclass(frozen=True)
+class Static:
+    """An obstacle that does not move."""
+
+    center: np.ndarray
+    orientation: np.ndarray = (1.0, 0.0, 0.0, 0.0)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center", _vector3("center", self.center))
+        object.__setattr__(self, "orientation", as_rotation_matrix(self.orientation))
+
+    def state(self, t: float) -> MotionState:
+        return MotionState(self.center, self.orientation, _ZERO3, _ZERO3)
+
+
+@dataclass(frozen=True)
+class ConstantVelocity:
+    """Constant world-frame twist: ``c(t) = start + v t``, ``R(t) = exp([w] t) R0``."""
+
+    start: np.ndarray
+    velocity: np.ndarray
+    angular_velocity: np.ndarray = (0.0, 0.0, 0.0)  # type: ignore[assignment]
+    orientation: np.ndarray = (1.0, 0.0, 0.0, 0.0)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", _vector3("start", self.start))
+        object.__setattr__(self, "velocity", _vector3("velocity", self.velocity))
+        object.__setattr__(
+            self, "angular_velocity", _vector3("angular_velocity", self.angular_velocity)
+        )
+        object.__setattr__(self, "orientation", as_rotation_matrix(self.orientation))
+
+    def state(self, t: float) -> MotionState:
+        rotation = exp_so3(self.angular_velocity * t) @ self.orientation
+        return MotionState(
+            self.start + self.velocity * t, rotation, self.velocity, self.angular_velocity
+        )
+
+
+@dataclass(frozen=True)
+class ConstantAngularVelocity:
+    """Rotation in place about the center at a constant world-frame angular velocity."""
+
+    center: np.ndarray
+    angular_velocity: np.ndarray
+    orientation: np.ndarray = (1.0, 0.0, 0.0, 0.0)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center", _vector3("center", self.center))
+        object.__setattr__(
+            self, "angular_velocity", _vector3("angular_velocity", self.angular_velocity)
+        )
+        object.__setattr__(self, "orientation", as_rotation_matrix(self.orientation))
+
+    def state(self, t: float) -> MotionState:
+        rotation = exp_so3(self.angular_velocity * t) @ self.orientation
+        return MotionState(self.center, rotation, _ZERO3, self.angular_velocity)
+
+
+@dataclass(frozen=True)
+class Waypoints:
+    """Piecewise-linear path through ``positions`` (K, 3) at strictly increasing ``times``
+    (K,) [s]. Before the first time the obstacle waits at the first point, after the last
+    it stays at the last one (velocity 0). At a knot the velocity is that of the segment
+    that starts there."""
+
+    times: np.ndarray
+    positions: np.ndarray
+    orientation: np.ndarray = (1.0, 0.0, 0.0, 0.0)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        times = finite_array("times", self.times)
+        positions = finite_array("positions", self.positions)
+        if times.ndim != 1 or times.size < 2 or np.any(np.diff(times) <= 0):
+            raise InvalidInput("times", self.times, "at least 2 strictly increasing times [s]")
+        if positions.shape != (times.size, 3):
+            raise InvalidInput("positions", self.positions, f"an array of shape ({times.size}, 3)")
+        object.__setattr__(self, "times", times)
+        object.__setattr__(self, "positions", positions)
+        object.__setattr__(self, "orientation", as_rotation_matrix(self.orientation))
+
+    def state(self, t: float) -> MotionState:
+        if t <= self.times[0]:
+            return MotionState(self.positions[0], self.orientation, _ZERO3, _ZERO3)
+        if t >= self.times[-1]:
+            return MotionState(self.positions[-1], self.orientation, _ZERO3, _ZERO3)
+        k = int(np.searchsorted(self.times, t, side="right")) - 1
+        velocity = (self.positions[k + 1] - self.positions[k]) / (self.times[k + 1] - self.times[k])
+        center = self.positions[k] + velocity * (t - self.times[k])
+        return MotionState(center, self.orientation, velocity, _ZERO3)
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    """``c(t) = center + amplitude * sin(2 pi frequency t + phase)`` per axis.
+
+    ``amplitude`` [m] (3,), ``frequency`` [Hz] > 0, ``phase`` [rad] scalar or (3,).
+    """
+
+    center: np.ndarray
+    amplitude: np.ndarray
+    frequency: float
+    phase: np.ndarray | float = 0.0
+    orientation: np.ndarray = (1.0, 0.0, 0.0, 0.0)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center", _vector3("center", self.center))
+        object.__setattr__(self, "amplitude", _vector3("amplitude", self.amplitude))
+        object.__setattr__(self, "frequency", positive_scalar("frequency", self.frequency))
+        object.__setattr__(self, "phase", _per_axis("phase", self.phase))
+        object.__setattr__(self, "orientation", as_rotation_matrix(self.orientation))
+
+    def state(self, t: float) -> MotionState:
+        omega = 2.0 * np.pi * self.frequency
+        angle = omega * t + self.phase
+        return MotionState(
+            self.center + self.amplitude * np.sin(angle),
+            self.orientation,
+            self.amplitude * omega * np.cos(angle),
+            _ZERO3,
+        )
+
+
+@dataclass(frozen=True)
+class MovingObstacle:
+    """An obstacle's shape (an :class:`Obstacle` whose pose is ignored) and its motion."""
+
+    shape: Obstacle
+    motion: Motion
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.shape, Obstacle):
+            raise InvalidInput("shape", self.shape, "an rwoa.Obstacle")
+        if not isinstance(self.motion, Motion):
+            raise InvalidInput("motion", self.motion, "an object with state(t) -> MotionState")
+
+    def at(self, t: float) -> Obstacle:
+        """The obstacle's snapshot at time ``t`` [s]."""
+        state = self.motion.state(float(t))
+        return self.shape.with_pose(*state)
+
+
+def obstacles_at(moving: list[MovingObstacle], t: float) -> list[Obstacle]:
+    """Snapshots of all obstacles at time ``t`` [s]."""
+    return [m.at(t) for m in moving]
+
+
+__all__ = [
+    "ConstantAngularVelocity",
+    "ConstantVelocity",
+    "Motion",
+    "MotionState",
+    "MovingObstacle",
+    "Obstacle",
+    "Sinusoid",
+    "Static",
+    "Waypoints",
+    "obstacles_at",
+]

@@ -1,0 +1,105 @@
+"""Rotation helpers on plain arrays: quaternions (w, x, y, z), matrices, SO(3) exp/log.
+
+Pure numpy so that the control math does not depend on a kinematics backend.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rwoa.errors import InvalidInput
+
+
+def quat_wxyz_to_matrix(quaternion: np.ndarray) -> np.ndarray:
+    """Unit quaternion ``(w, x, y, z)`` -> rotation matrix (3, 3). Normalizes its input."""
+    q = np.asarray(quaternion, dtype=float)
+    norm = np.linalg.norm(q)
+    if q.shape != (4,) or not np.isfinite(norm) or norm < 1e-9:
+        raise InvalidInput("orientation", quaternion, "a non-zero finite quaternion (w, x, y, z)")
+    w, x, y, z = q / norm
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def matrix_to_quat_wxyz(rotation: np.ndarray) -> np.ndarray:
+    """Rotation matrix (3, 3) -> unit quaternion ``(w, x, y, z)`` with ``w >= 0``."""
+    m = np.asarray(rotation, dtype=float)
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    if trace > 0:
+        s = 2.0 * np.sqrt(trace + 1.0)
+        q = np.array(
+            [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+        )
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        q = np.array(
+            [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
+        )
+    elif m[1, 1] > m[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        q = np.array(
+            [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
+        )
+    else:
+        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        q = np.array(
+            [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
+        )
+    q /= np.linalg.norm(q)
+    return q if q[0] >= 0 else -q
+
+
+def as_rotation_matrix(orientation) -> np.ndarray:
+    """Accept a quaternion ``(w, x, y, z)`` or a rotation matrix; return a matrix (3, 3).
+
+    A matrix must be orthonormal with determinant +1 (to 1e-6).
+    """
+    value = np.asarray(orientation, dtype=float)
+    if value.shape == (4,):
+        return quat_wxyz_to_matrix(value)
+    if value.shape == (3, 3):
+        if not np.all(np.isfinite(value)):
+            raise InvalidInput("orientation", orientation, "a finite rotation matrix")
+        if np.abs(value.T @ value - np.eye(3)).max() > 1e-6 or np.linalg.det(value) < 0:
+            raise InvalidInput("orientation", orientation, "an orthonormal matrix, det = +1")
+        return value
+    raise InvalidInput("orientation", orientation, "a quaternion (w, x, y, z) or a 3x3 matrix")
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """Cross-product matrix: ``skew(v) @ u == cross(v, u)``."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def exp_so3(rotation_vector: np.ndarray) -> np.ndarray:
+    """Rodrigues' formula: axis-angle vector [rad] -> rotation matrix (3, 3)."""
+    w = np.asarray(rotation_vector, dtype=float)
+    angle = float(np.linalg.norm(w))
+    k = skew(w)
+    if angle < 1e-9:
+        return np.eye(3) + k + 0.5 * k @ k
+    return np.eye(3) + (np.sin(angle) / angle) * k + ((1 - np.cos(angle)) / angle**2) * (k @ k)
+
+
+def log_so3(rotation: np.ndarray) -> np.ndarray:
+    """Rotation matrix -> axis-angle vector [rad] with angle in [0, pi]."""
+    m = np.asarray(rotation, dtype=float)
+    cos_angle = np.clip((np.trace(m) - 1.0) / 2.0, -1.0, 1.0)
+    angle = float(np.arccos(cos_angle))
+    vee = np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])
+    if angle < 1e-6:
+        return 0.5 * vee
+    if np.pi - angle < 1e-4:
+        # Near pi the antisymmetric part vanishes: take the axis from the symmetric part.
+        sym = (m + np.eye(3)) / 2.0
+        axis = sym[:, int(np.argmax(np.diag(sym)))]
+        axis = axis / np.linalg.norm(axis)
+        if vee @ axis < 0:
+            axis = -axis
+        return angle * axis
+    return (angle / (2.0 * np.sin(angle))) * vee

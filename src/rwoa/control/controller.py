@@ -1,0 +1,280 @@
+"""The whole-body controller of the paper (Section V, Eq 23-28) and its two baselines.
+
+One class, three configurations (``make_controller``):
+
+* ``"rwoa"``: modulated DS at the EE (Eq 3), safety velocity (Eq 25-27), pose feedback
+  (Eq 28) and null-space avoidance of the body's critical point (Eq 20-24).
+* ``"ds"``: the DS-only method of the paper's [25]: modulated DS + pose feedback, no
+  null-space term, no safety velocity.
+* ``"none"``: task-space tracking of the original, unmodulated DS.
+
+Per step (``step(q, t, obstacles, dt)``):
+
+1. Kinematics and distances at q (``robot.evaluate``): EE pose, J (6, n), the critical
+   points of the body and EE portions.
+2. The reference ``xi_d`` (Eq 2) is integrated from the commanded EE velocity. It is
+   re-anchored onto the segment toward the measured position when
+   ``|xi_d - xi_r| > max_tracking_error``, so a blocked arm does not wind up the
+   reference.
+3. ``xi_dot = M(xi_d)(f(xi_d) - xi_dot_c) + xi_dot_c`` (Eq 3) at the reference,
+   ``omega_d = k_o log(R_goal R^T)``; ``x_dot_d = [xi_dot, omega_d]``.
+4. ``x_dot_e = x_dot_d + x_dot_br`` (Eq 26-27); ``x_dot = x_dot_e + K_a [xi_d - xi_r; 0]``
+   (Eq 28 read as CLIK; the rotational error is already in omega_d).
+5. ``q_dot = J^# x_dot + delta_h (J_d0 N)^# (v0 - J_d0 J^# x_dot)`` (Eq 23) with damped
+   inverses, then joint position and velocity limits (``rwoa.control.limits``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from rwoa.control.limits import position_bounds, velocity_scale
+from rwoa.control.nullspace import (
+    cosine_blend,
+    damped_pinv,
+    delta_v,
+    nullspace_avoidance,
+    safety_velocity,
+)
+from rwoa.control.params import ControllerParams
+from rwoa.ds.base import DynamicalSystem
+from rwoa.errors import InvalidInput
+from rwoa.modulation import modulated_velocity
+from rwoa.obstacles import Obstacle
+from rwoa.rotations import as_rotation_matrix, log_so3
+
+METHODS = ("none", "ds", "rwoa")
+
+
+class StepInfo(NamedTuple):
+    """What one control step computed (for logs and plots)."""
+
+    ee_position: np.ndarray  # (3,) measured xi_r [m]
+    reference: np.ndarray  # (3,) xi_d before this step's integration [m]
+    task_velocity: np.ndarray  # (6,) x_dot of Eq 28 [m/s, rad/s]
+    safety_velocity: np.ndarray  # (3,) x_dot_b of Eq 25 [m/s]
+    body: Any  # body critical point (rwoa.robot CriticalPoint) or None
+    ee: Any  # EE-portion critical point or None
+    delta_h: float  # Eq 24
+    delta_v: float  # Eq 22
+    v0: float  # Eq 22 (+ obstacle approach speed if enabled) [m/s]
+    velocity_scale: float  # uniform factor applied for velocity limits
+    saturated: np.ndarray  # (n,) bool: joints saturated at a position bound
+    damping: float  # damping used in J^#
+
+
+class WholeBodyController:
+    """Task-space DS tracking with optional EE modulation, safety velocity and null-space
+    body avoidance. Use :func:`make_controller` to get the paper's three methods."""
+
+    def __init__(
+        self,
+        robot,
+        ds: DynamicalSystem,
+        params: ControllerParams | None = None,
+        *,
+        modulate: bool,
+        avoid_body: bool,
+        safety: bool,
+        target_orientation=None,
+        name: str = "custom",
+    ):
+        if not callable(ds) or not hasattr(ds, "attractor"):
+            raise InvalidInput("ds", ds, "a DynamicalSystem: callable with an attractor")
+        if np.asarray(ds.attractor).shape != (3,):
+            raise InvalidInput("ds.attractor", ds.attractor, "a 3-D position [m]")
+        self.robot = robot
+        self.ds = ds
+        self.params = params if params is not None else ControllerParams()
+        if not isinstance(self.params, ControllerParams):
+            raise InvalidInput("params", params, "a ControllerParams or None")
+        self.modulate = modulate
+        self.avoid_body = avoid_body
+        self.safety = safety
+        self.name = name
+        self.target_rotation = (
+            None if target_orientation is None else as_rotation_matrix(target_orientation)
+        )
+        p = self.params
+        self._distance_range = max(p.influence_distance, p.safety_influence_distance)
+        self._uses_distances = avoid_body or safety
+        self.last: StepInfo | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the reference; the next step re-anchors it at the measured pose."""
+        self._reference: np.ndarray | None = None
+        self._goal_rotation = self.target_rotation
+        self.last = None
+
+    # ------------------------------------------------------------------------------------
+    def step(self, q, t: float, obstacles: Sequence[Obstacle], dt: float) -> np.ndarray:
+        """Joint-velocity command (n,) [rad/s] for measured joints ``q`` (n,) at time ``t``
+        [s], with obstacle snapshots at ``t``, for a control period ``dt`` [s]."""
+        robot, p = self.robot, self.params
+        q = np.asarray(q, dtype=float)
+        if q.shape != (robot.dof,) or not np.isfinite(q).all():
+            raise InvalidInput("q", q, f"{robot.dof} finite joint positions [rad]")
+        if not dt > 0 or not math.isfinite(dt):
+            raise InvalidInput("dt", dt, "a finite control period > 0 [s]")
+
+        state = robot.evaluate(q, obstacles if self._uses_distances else (), self._distance_range)
+        xi_r = state.ee_position
+        if self._reference is None:
+            self._reference = xi_r.copy()
+        if self._goal_rotation is None:
+            self._goal_rotation = state.ee_rotation.copy()
+
+        # Re-anchor the reference when tracking error grows too large (Eq 28's xi_d).
+        reference = self._reference
+        error = reference - xi_r
+        error_norm = math.sqrt(float(error @ error))
+        if error_norm > p.max_tracking_error:
+            reference = xi_r + error * (p.max_tracking_error / error_norm)
+            error = reference - xi_r
+
+        # Eq 1 and 3 at the reference.
+        f = self.ds(reference)
+        if p.max_ee_speed > 0:
+            speed = math.sqrt(float(f @ f))
+            if speed > p.max_ee_speed:
+                f = f * (p.max_ee_speed / speed)
+        xi_dot = modulated_velocity(reference, f, obstacles) if self.modulate and obstacles else f
+
+        # Rotational part of x_dot_d: toward the goal orientation.
+        omega = p.orientation_gain * log_so3(self._goal_rotation @ state.ee_rotation.T)
+        omega_norm = math.sqrt(float(omega @ omega))
+        if omega_norm > p.max_ee_angular_speed:
+            omega = omega * (p.max_ee_angular_speed / omega_norm)
+
+        # Eq 25-27: safety velocity from the EE portion's clearance.
+        safety = np.zeros(3)
+        if self.safety and state.ee is not None:
+            safety = safety_velocity(
+                state.ee.normal,
+                state.ee.distance,
+                p.safety_velocity,
+                p.safety_distance,
+                p.safety_influence_distance,
+            )
+        linear_e = xi_dot + safety
+        # Eq 28: x_dot = x_dot_e + K_a (xi_d - xi_r).
+        x_dot = np.concatenate((linear_e + p.position_gain * error, omega))
+
+        # Eq 20-24 inputs.
+        body = state.body if self.avoid_body else None
+        blend = dv = v0 = 0.0
+        if body is not None:
+            blend = cosine_blend(body.distance, p.critical_distance, p.influence_distance)
+            dv = delta_v(body.distance, p.critical_distance, p.max_delta_v)
+            v0 = dv * p.nominal_velocity
+            if p.track_obstacle_velocity and blend > 0:
+                obstacle = obstacles[body.obstacle_index]
+                approach = float(body.normal @ obstacle.point_velocity(body.point_on_obstacle))
+                v0 += max(approach, 0.0)
+
+        dq, damping = self._solve(state.ee_jacobian, x_dot, body, v0, blend, None)
+        saturated = np.zeros(robot.dof, dtype=bool)
+        if p.joint_position_limits:
+            dq, saturated = self._saturate(q, dq, state.ee_jacobian, x_dot, body, v0, blend, dt)
+        scale = 1.0
+        if p.joint_velocity_limits:
+            scale = velocity_scale(dq, robot.dq_max)
+            dq = dq * scale
+
+        # Eq 2: integrate the reference with the commanded EE velocity (before feedback).
+        self._reference = reference + linear_e * (scale * dt)
+        self.last = StepInfo(
+            xi_r,
+            reference,
+            x_dot,
+            safety,
+            body,
+            state.ee,
+            blend,
+            dv,
+            v0,
+            scale,
+            saturated,
+            damping,
+        )
+        return dq
+
+    # ------------------------------------------------------------------------------------
+    def _solve(self, jacobian, x_dot, body, v0, blend, free):
+        """Eq 23 over the joints in ``free`` (bool mask) or all joints (None)."""
+        p = self.params
+        if free is not None:
+            jacobian = jacobian[:, free]
+        inverse = damped_pinv(jacobian, p.damping, p.singular_threshold)
+        dq = inverse.pinv @ x_dot
+        if body is not None and blend > 0:
+            point_jacobian = body.jacobian if free is None else body.jacobian[:, free]
+            dq = dq + nullspace_avoidance(
+                inverse.pinv,
+                jacobian,
+                dq,
+                point_jacobian,
+                body.normal,
+                v0,
+                blend,
+                p.nullspace_damping,
+            )
+        return dq, inverse.damping
+
+    def _saturate(self, q, dq, jacobian, x_dot, body, v0, blend, dt):
+        """Saturate joints that would cross a position bound and re-solve with the rest."""
+        robot, p = self.robot, self.params
+        lo, hi = position_bounds(q, robot.q_lower, robot.q_upper, p.position_limit_buffer, dt)
+        saturated = np.zeros(robot.dof, dtype=bool)
+        fixed = np.zeros(robot.dof)
+        for _ in range(robot.dof):
+            violating = (dq < lo) | (dq > hi)
+            if not violating.any():
+                break
+            newly = violating & ~saturated
+            fixed[newly] = np.clip(dq[newly], lo[newly], hi[newly])
+            saturated |= violating
+            free = ~saturated
+            if not free.any():
+                dq = fixed.copy()
+                break
+            residual = x_dot - jacobian[:, saturated] @ fixed[saturated]
+            v0_free = v0
+            if body is not None:
+                v0_free = v0 - float(body.normal @ (body.jacobian[:, saturated] @ fixed[saturated]))
+            dq_free, _ = self._solve(jacobian, residual, body, v0_free, blend, free)
+            dq = fixed.copy()
+            dq[free] = dq_free
+        return np.clip(dq, lo, hi), saturated
+
+
+def make_controller(
+    name: str,
+    robot,
+    ds: DynamicalSystem,
+    params: ControllerParams | dict | None = None,
+    *,
+    target_orientation=None,
+) -> WholeBodyController:
+    """The paper's controllers by name: ``"none"``, ``"ds"`` or ``"rwoa"``.
+
+    ``target_orientation`` (quaternion wxyz or matrix) defaults to the EE orientation at
+    the first step after ``reset()``.
+    """
+    if isinstance(params, dict):
+        params = ControllerParams.from_dict(params)
+    flags = {
+        "none": dict(modulate=False, avoid_body=False, safety=False),
+        "ds": dict(modulate=True, avoid_body=False, safety=False),
+        "rwoa": dict(modulate=True, avoid_body=True, safety=True),
+    }
+    if name not in flags:
+        raise InvalidInput("name", name, f"one of {list(flags)} (peers: rwoa.control.peers)")
+    return WholeBodyController(
+        robot, ds, params, target_orientation=target_orientation, name=name, **flags[name]
+    )

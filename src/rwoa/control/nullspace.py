@@ -1,0 +1,99 @@
+"""Null-space velocity control (paper Eq 15-26), as pure functions on arrays.
+
+Shapes: ``J`` is (6, n) or (3, n); ``J0`` (3, n); joint vectors (n,).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+
+class DampedInverse(NamedTuple):
+    """A damped least-squares inverse of a Jacobian and the damping it used."""
+
+    pinv: np.ndarray  # (n, m)
+    damping: float  # lambda [-], 0 away from singularities
+    min_singular_value: float  # smallest singular value of J
+
+
+def damped_pinv(jacobian: np.ndarray, max_damping: float, threshold: float) -> DampedInverse:
+    """``J^# = J^T (J J^T + lambda^2 I)^-1`` (Eq 15 with damped least squares).
+
+    lambda is 0 while the smallest singular value s_min of J is >= ``threshold`` and grows
+    smoothly to ``max_damping`` as s_min -> 0: ``lambda^2 = (1 - (s_min/threshold)^2)
+    max_damping^2`` (Nakamura & Hanafusa 1986; Maciejewski & Klein 1988). With
+    ``max_damping = 0`` it is the Moore-Penrose inverse of a full-rank J.
+    """
+    gram = jacobian @ jacobian.T  # (m, m)
+    eigenvalues, eigenvectors = np.linalg.eigh(gram)
+    smallest = max(float(eigenvalues[0]), 0.0)
+    if smallest < threshold * threshold:
+        lam2 = (1.0 - smallest / (threshold * threshold)) * max_damping * max_damping
+    else:
+        lam2 = 0.0
+    inverse_eigs = 1.0 / np.maximum(eigenvalues + lam2, 1e-12)
+    pinv = jacobian.T @ ((eigenvectors * inverse_eigs) @ eigenvectors.T)
+    return DampedInverse(pinv, math.sqrt(lam2), math.sqrt(smallest))
+
+
+def cosine_blend(distance: float, full_distance: float, zero_distance: float) -> float:
+    """1 for ``d <= full``, 0 for ``d >= zero``, ``(1 + cos(pi (d - full)/(zero - full)))/2``
+    between: the smoothing factor delta_h of Eq 24 and sigma_v of Eq 25."""
+    if distance <= full_distance:
+        return 1.0
+    if distance >= zero_distance:
+        return 0.0
+    return 0.5 * (
+        1.0 + math.cos(math.pi * (distance - full_distance) / (zero_distance - full_distance))
+    )
+
+
+def delta_v(distance: float, critical_distance: float, max_value: float = math.inf) -> float:
+    """Eq 22: ``(d_m/|d0|)^2 - 1`` for ``|d0| < d_m``, else 0; capped at ``max_value``.
+
+    A distance <= 0 (penetration) gives ``max_value``.
+    """
+    if distance >= critical_distance:
+        return 0.0
+    if distance <= 0.0:
+        return max_value
+    return min((critical_distance / distance) ** 2 - 1.0, max_value)
+
+
+def safety_velocity(
+    normal: np.ndarray, distance: float, nominal_speed: float, d_s: float, d_k: float
+) -> np.ndarray:
+    """Eq 25: ``x_dot_b = sigma_v v_b d_e/|d_e|`` (3,) [m/s]; ``normal`` is d_e/|d_e|."""
+    return cosine_blend(distance, d_s, d_k) * nominal_speed * normal
+
+
+def nullspace_avoidance(
+    pinv: np.ndarray,
+    jacobian: np.ndarray,
+    q_dot_task: np.ndarray,
+    point_jacobian: np.ndarray,
+    normal: np.ndarray,
+    v0: float,
+    blend: float,
+    damping: float,
+) -> np.ndarray:
+    """The homogeneous term of Eq 23: ``delta_h (J_d0 N)^# (v0 - J_d0 q_dot_task)`` (n,).
+
+    ``J_d0 = n0^T J0`` (Eq 21), ``N = I - J^# J`` (Eq 15), and the 1 x n row
+    ``J_d0 N`` is inverted with damping: ``(J_d0 N)^T / (|J_d0 N|^2 + damping^2)``.
+    ``q_dot_task = J^# x_dot`` is the task solution, so ``J_d0 q_dot_task`` is the velocity
+    of the critical point along n0 caused by the EE motion (the paper writes x_dot_e here;
+    using the commanded x_dot makes the critical point's normal speed exactly v0 when
+    blend = 1 and damping = 0).
+    """
+    if blend <= 0.0:
+        return np.zeros_like(q_dot_task)
+    j_d0 = normal @ point_jacobian  # (n,)
+    row = j_d0 - (j_d0 @ pinv) @ jacobian  # J_d0 N, (n,)
+    denominator = float(row @ row) + damping * damping
+    if denominator < 1e-12:
+        return np.zeros_like(q_dot_task)
+    return (blend * (v0 - float(j_d0 @ q_dot_task)) / denominator) * row

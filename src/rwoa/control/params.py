@@ -1,0 +1,97 @@
+"""Controller parameters (paper Eq 22-28), validated once.
+
+Defaults are chosen for the Section VI experiment on the Panda at 100 Hz (the paper gives
+no values); ``docs/controller.md`` explains each choice.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+from rwoa.errors import InvalidInput
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Parameters of the whole-body controller and its baselines."""
+
+    critical_distance: float = 0.10
+    """d_m [m], Eq 22 and 24: below it the critical point is pushed away (delta_v > 0)
+    and the null-space term is fully on (delta_h = 1)."""
+    influence_distance: float = 0.25
+    """d_i [m], Eq 24: beyond it the body is not affected (delta_h = 0)."""
+    nominal_velocity: float = 0.6
+    """v_n [m/s], Eq 22: nominal speed of the critical point away from the obstacle."""
+    max_delta_v: float = 8.0
+    """Upper bound of delta_v (Eq 22 grows without bound as d0 -> 0) [-]."""
+    track_obstacle_velocity: bool = True
+    """Add the obstacle's approach speed along n0 to v_0 (beyond the paper: Eq 22 is
+    written for static obstacles; with it, delta_v = 0 keeps the critical point's distance
+    constant relative to a moving obstacle instead of the world)."""
+    safety_velocity: float = 0.4
+    """v_b [m/s], Eq 25: nominal safety speed of the EE away from the obstacle."""
+    safety_distance: float = 0.03
+    """d_s [m], Eq 25: EE-portion clearance below which the full safety velocity acts."""
+    safety_influence_distance: float = 0.08
+    """d_k [m], Eq 25: EE-portion clearance beyond which no safety velocity acts."""
+    position_gain: float = 5.0
+    """K_a translational diagonal [1/s], Eq 28 (read as CLIK on the integrated reference)."""
+    orientation_gain: float = 2.0
+    """Gain [1/s] of the desired angular velocity omega_d = k log(R_goal R^T), the
+    rotational part of x_dot_d (Section V)."""
+    max_tracking_error: float = 0.05
+    """[m]: the integrated reference xi_d is re-anchored so that |xi_d - xi_r| stays below
+    this (Eq 28's reference cannot run away from a blocked or slow arm)."""
+    max_ee_speed: float = 1.0
+    """[m/s]: the modulated DS velocity is scaled down to this norm (0 disables)."""
+    max_ee_angular_speed: float = 1.5
+    """[rad/s]: the desired angular velocity is scaled down to this norm."""
+    damping: float = 0.02
+    """Largest damping of J^+ (damped least squares, Eq 15), applied smoothly as the
+    smallest singular value of J falls below ``singular_threshold``."""
+    singular_threshold: float = 0.04
+    """Smallest singular value of J below which damping starts [-]."""
+    nullspace_damping: float = 0.02
+    """Damping of (J_d0 N)^# (Eq 21/23), a 1 x n row: J^T/(J J^T + damping^2)."""
+    joint_velocity_limits: bool = True
+    """Scale the whole command uniformly so no joint exceeds its velocity limit."""
+    joint_position_limits: bool = True
+    """Saturate joints that would cross a position limit within one step and re-solve
+    the task with the others (see rwoa.control.limits)."""
+    position_limit_buffer: float = 0.02
+    """[rad]: joints are kept this far inside their URDF limits."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool):
+                continue
+            if not isinstance(value, int | float) or value != value or value < 0:
+                raise InvalidInput(f.name, value, "a finite number >= 0")
+            if value == float("inf"):
+                raise InvalidInput(f.name, value, "a finite number >= 0")
+        if not 0 < self.critical_distance < self.influence_distance:
+            raise InvalidInput(
+                "critical_distance",
+                self.critical_distance,
+                f"0 < d_m < d_i (influence_distance = {self.influence_distance})",
+            )
+        if not self.safety_distance < self.safety_influence_distance:
+            raise InvalidInput(
+                "safety_distance",
+                self.safety_distance,
+                f"d_s < d_k (safety_influence_distance = {self.safety_influence_distance})",
+            )
+        if self.singular_threshold <= 0:
+            raise InvalidInput("singular_threshold", self.singular_threshold, "a number > 0")
+        if self.max_tracking_error <= 0:
+            raise InvalidInput("max_tracking_error", self.max_tracking_error, "a number > 0")
+
+    @classmethod
+    def from_dict(cls, values: dict) -> ControllerParams:
+        """Build from a mapping (a scenario's [controller] table); unknown keys raise."""
+        known = {f.name for f in fields(cls)}
+        for key in values:
+            if key not in known:
+                raise InvalidInput(f"controller.{key}", values[key], f"one of {sorted(known)}")
+        return cls(**values)

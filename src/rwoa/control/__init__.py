@@ -1,6 +1,19 @@
 """Controllers: the paper's whole-body controller and its baselines (Section V-VI)."""
 
-from rwoa.control.controller import METHODS, StepInfo, WholeBodyController, make_controller
+from rwoa.control.controller import (
+    ALL_METHODS,
+    METHODS,
+    StepInfo,
+    WholeBodyController,
+    make_controller,
+)
 from rwoa.control.params import ControllerParams
 
-__all__ = ["METHODS", "ControllerParams", "StepInfo", "WholeBodyController", "make_controller"]
+__all__ = [
+    "ALL_METHODS",
+    "METHODS",
+    "ControllerParams",
+    "StepInfo",
+    "WholeBodyController",
+    "make_controller",
+]

@@ -48,6 +48,9 @@ from rwoa.obstacles import Obstacle
 from rwoa.rotations import as_rotation_matrix, log_so3
 
 METHODS = ("none", "ds", "rwoa")
+"""The paper's three methods (Section VI)."""
+ALL_METHODS = (*METHODS, "apf", "neo")
+"""With the peer methods of rwoa.control.peers."""
 
 
 class StepInfo(NamedTuple):
@@ -57,13 +60,13 @@ class StepInfo(NamedTuple):
     reference: np.ndarray  # (3,) xi_d before this step's integration [m]
     task_velocity: np.ndarray  # (6,) x_dot of Eq 28 [m/s, rad/s]
     safety_velocity: np.ndarray  # (3,) x_dot_b of Eq 25 [m/s]
-    body: Any  # body critical point (rwoa.robot CriticalPoint) or None
-    ee: Any  # EE-portion critical point or None
+    ee: Any  # EE-portion critical point (rwoa.robot CriticalPoint) or None
+    velocity_scale: float  # uniform factor applied for velocity limits
+    saturated: np.ndarray  # (n,) bool: joints saturated at a position bound
+    body: Any  # body critical point used by the null-space term, or None
     delta_h: float  # Eq 24
     delta_v: float  # Eq 22
     v0: float  # Eq 22 (+ obstacle approach speed if enabled) [m/s]
-    velocity_scale: float  # uniform factor applied for velocity limits
-    saturated: np.ndarray  # (n,) bool: joints saturated at a position bound
     damping: float  # damping used in J^#
 
 
@@ -102,6 +105,7 @@ class WholeBodyController:
         p = self.params
         self._distance_range = max(p.influence_distance, p.safety_influence_distance)
         self._uses_distances = avoid_body or safety
+        self._wants_pairs = False  # peer methods that use every near pair set this
         self.last: StepInfo | None = None
         self.reset()
 
@@ -122,7 +126,12 @@ class WholeBodyController:
         if not dt > 0 or not math.isfinite(dt):
             raise InvalidInput("dt", dt, "a finite control period > 0 [s]")
 
-        state = robot.evaluate(q, obstacles if self._uses_distances else (), self._distance_range)
+        state = robot.evaluate(
+            q,
+            obstacles if self._uses_distances else (),
+            self._distance_range,
+            pairs=self._wants_pairs,
+        )
         xi_r = state.ee_position
         if self._reference is None:
             self._reference = xi_r.copy()
@@ -165,7 +174,20 @@ class WholeBodyController:
         # Eq 28: x_dot = x_dot_e + K_a (xi_d - xi_r).
         x_dot = np.concatenate((linear_e + p.position_gain * error, omega))
 
-        # Eq 20-24 inputs.
+        dq, saturated, scale, info = self._command(q, state, x_dot, obstacles, dt)
+
+        # Eq 2: integrate the reference with the commanded EE velocity (before feedback).
+        self._reference = reference + linear_e * (scale * dt)
+        self.last = StepInfo(xi_r, reference, x_dot, safety, state.ee, scale, saturated, *info)
+        return dq
+
+    def _command(self, q, state, x_dot, obstacles, dt):
+        """Joint velocities for the task velocity ``x_dot`` (Eq 20-24 and the limits).
+
+        Returns ``(dq, saturated, scale, (body, delta_h, delta_v, v0, damping))``.
+        Subclasses (the peer methods) replace this.
+        """
+        p, robot = self.params, self.robot
         body = state.body if self.avoid_body else None
         blend = dv = v0 = 0.0
         if body is not None:
@@ -181,28 +203,15 @@ class WholeBodyController:
         saturated = np.zeros(robot.dof, dtype=bool)
         if p.joint_position_limits:
             dq, saturated = self._saturate(q, dq, state.ee_jacobian, x_dot, body, v0, blend, dt)
-        scale = 1.0
-        if p.joint_velocity_limits:
-            scale = velocity_scale(dq, robot.dq_max)
-            dq = dq * scale
+        dq, scale = self._scale(dq)
+        return dq, saturated, scale, (body, blend, dv, v0, damping)
 
-        # Eq 2: integrate the reference with the commanded EE velocity (before feedback).
-        self._reference = reference + linear_e * (scale * dt)
-        self.last = StepInfo(
-            xi_r,
-            reference,
-            x_dot,
-            safety,
-            body,
-            state.ee,
-            blend,
-            dv,
-            v0,
-            scale,
-            saturated,
-            damping,
-        )
-        return dq
+    def _scale(self, dq):
+        """Uniform scaling for the joint velocity limits."""
+        if not self.params.joint_velocity_limits:
+            return dq, 1.0
+        scale = velocity_scale(dq, self.robot.dq_max)
+        return dq * scale, scale
 
     # ------------------------------------------------------------------------------------
     def _solve(self, jacobian, x_dot, body, v0, blend, free):
@@ -261,7 +270,8 @@ def make_controller(
     *,
     target_orientation=None,
 ) -> WholeBodyController:
-    """The paper's controllers by name: ``"none"``, ``"ds"`` or ``"rwoa"``.
+    """A controller by name: the paper's ``"none"``, ``"ds"``, ``"rwoa"``, or the peer
+    methods ``"apf"`` (Khatib's potential field) and ``"neo"`` (velocity-damper QP).
 
     ``target_orientation`` (quaternion wxyz or matrix) defaults to the EE orientation at
     the first step after ``reset()``.
@@ -273,8 +283,12 @@ def make_controller(
         "ds": dict(modulate=True, avoid_body=False, safety=False),
         "rwoa": dict(modulate=True, avoid_body=True, safety=True),
     }
-    if name not in flags:
-        raise InvalidInput("name", name, f"one of {list(flags)} (peers: rwoa.control.peers)")
-    return WholeBodyController(
-        robot, ds, params, target_orientation=target_orientation, name=name, **flags[name]
-    )
+    if name in flags:
+        return WholeBodyController(
+            robot, ds, params, target_orientation=target_orientation, name=name, **flags[name]
+        )
+    from rwoa.control.peers import PEERS  # peers subclass this module's controller
+
+    if name in PEERS:
+        return PEERS[name](robot, ds, params, target_orientation=target_orientation)
+    raise InvalidInput("name", name, f"one of {list(ALL_METHODS)}")

@@ -1,0 +1,312 @@
+"""The ``rwoa`` command line: a thin layer over the library.
+
+User mistakes (bad files, bad values) print one line ``rwoa: error: ...`` and exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from rwoa.errors import RwoaError
+
+METHOD_CHOICES = ("none", "ds", "rwoa", "apf", "neo")
+
+
+def _print_table(rows: list[dict], columns: list[tuple[str, str]]) -> None:
+    header = [title for _, title in columns]
+    cells = [[_cell(row.get(key)) for key, _ in columns] for row in rows]
+    widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(header)]
+    print("  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)))
+    for c in cells:
+        print("  ".join(v.ljust(w) for v, w in zip(c, widths, strict=True)))
+
+
+def _cell(value) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return f"{value:.4f}"
+    return str(value)
+
+
+OUTCOME_COLUMNS = [
+    ("method", "method"),
+    ("ee_collision", "EE collides"),
+    ("body_collision", "body collides"),
+    ("min_ee_clearance_m", "min EE clearance [m]"),
+    ("min_body_clearance_m", "min body clearance [m]"),
+    ("reached", "reached"),
+    ("final_position_error_m", "final pos err [m]"),
+    ("time_to_target_s", "time to target [s]"),
+]
+
+
+# --- subcommands ---------------------------------------------------------------------------
+def cmd_robots(args) -> int:
+    from rwoa.robot import list_robots
+
+    rows = [dict(zip(("name", "dof", "ee", "description"), r, strict=False)) for r in list_robots()]
+    _print_table(
+        rows, [("name", "name"), ("dof", "DOF"), ("ee", "EE frame"), ("description", "description")]
+    )
+    return 0
+
+
+def cmd_scenarios(args) -> int:
+    from rwoa.sim.scenario import list_scenarios, scenario_path
+
+    for name in list_scenarios():
+        print(f"{name:24s} {scenario_path(name)}")
+    return 0
+
+
+def cmd_run(args) -> int:
+    from rwoa.experiments import run_scenario
+
+    result = run_scenario(
+        args.scenario,
+        args.method,
+        args.sim,
+        out_dir=args.out,
+        progress=False if args.no_progress else None,
+        plots=not args.no_plots,
+    )
+    _print_table([result.metrics], OUTCOME_COLUMNS)
+    print(f"wrote {Path(args.out) / 'metrics.json'} and trajectory.npz")
+    return 0
+
+
+def cmd_paper(args) -> int:
+    from rwoa.experiments import run_paper, sweep_paper
+
+    sims = ["mujoco", "kinematic"] if args.sim == "both" else [args.sim]
+    ok = True
+    for sim in sims:
+        out = Path(args.out) if len(sims) == 1 else Path(args.out) / sim
+        summary = run_paper(out, args.scenario, sim, progress=False if args.no_progress else None)
+        print(f"\nSection VI ({summary['scenario']}, {sim}):")
+        _print_table(list(summary["methods"].values()), OUTCOME_COLUMNS)
+        outcome = summary["outcome"]
+        print("paper outcome holds: " + ", ".join(f"{m}: {_cell(v)}" for m, v in outcome.items()))
+        print(f"wrote {out / 'summary.json'} and {out / 'comparison.png'}")
+        ok = ok and all(outcome.values())
+        if args.sweep:
+            sweep = sweep_paper(args.scenario, sim, offset_m=args.sweep_offset)
+            (out / "sweep.json").write_text(json.dumps(sweep, indent=2) + "\n")
+            print(
+                f"start-offset sweep (+/-{args.sweep_offset} m): outcome held in "
+                f"{sweep['held']}/{sweep['cases']} cases; wrote {out / 'sweep.json'}"
+            )
+    return 0 if ok else 1
+
+
+def cmd_bench_latency(args) -> int:
+    from rwoa.bench.latency import latency_benchmark, print_latency
+
+    counts = [int(v) for v in args.obstacles.split(",") if v.strip()]
+    result = latency_benchmark(
+        args.robot,
+        counts,
+        steps=args.steps,
+        warmup=args.warmup,
+        method=args.method,
+        json_path=args.json,
+        plot_path=args.plot,
+        seed=args.seed,
+    )
+    print_latency(result)
+    return 0
+
+
+def cmd_bench_suite(args) -> int:
+    from rwoa.bench.suite import print_report, run_suite
+
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    for m in methods:
+        if m not in METHOD_CHOICES:
+            raise RwoaError(f"--methods: unknown method {m!r}; allowed: {METHOD_CHOICES}")
+    report = run_suite(
+        args.scenarios,
+        args.seed,
+        methods,
+        args.out,
+        backend=args.backend,
+        workers=args.workers,
+        simulator=args.sim,
+        progress=not args.no_progress,
+    )
+    print_report(report)
+    return 0
+
+
+def cmd_learn_ds(args) -> int:
+    from rwoa.ds.seds import learn_ds_command
+
+    summary = learn_ds_command(
+        args.demos, args.components, args.out, args.objective, args.dt, args.plot
+    )
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+# --- parser ---------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rwoa",
+        description="Real-time whole-body obstacle avoidance for redundant robot arms "
+        "(DS modulation at the end effector + null-space avoidance of the body).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser(
+        "robots",
+        help="list the shipped robot models",
+        description="List the robots rwoa ships (from example-robot-data).",
+    )
+    p.set_defaults(func=cmd_robots)
+
+    p = sub.add_parser(
+        "scenarios",
+        help="list the shipped scenario files",
+        description="List the scenario files shipped with rwoa.",
+    )
+    p.set_defaults(func=cmd_scenarios)
+
+    p = sub.add_parser(
+        "run",
+        help="run one method on one scenario",
+        description="Run one controller on a scenario in closed loop and write "
+        "metrics.json, trajectory.npz and plots to --out.",
+    )
+    p.add_argument(
+        "scenario", help="a scenario .toml file or a shipped name (see `rwoa scenarios`)"
+    )
+    p.add_argument(
+        "--method",
+        choices=METHOD_CHOICES,
+        default="rwoa",
+        help="controller: none, ds, rwoa (the paper's) or the peers apf, neo",
+    )
+    p.add_argument(
+        "--sim",
+        choices=("mujoco", "kinematic"),
+        default=None,
+        help="simulator (default: the scenario's, else mujoco)",
+    )
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser(
+        "paper",
+        help="reproduce the paper's Section VI",
+        description="Run none, ds and rwoa on the paper's scenario, print the "
+        "outcome table, write summary.json, each run under <out>/<method>/ and "
+        "a side-by-side figure. Exit code 1 if the paper's outcome does not hold.",
+    )
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument(
+        "--scenario",
+        default="paper",
+        help="scenario (default: paper; paper_talos for the Talos arm + torso)",
+    )
+    p.add_argument(
+        "--sim",
+        choices=("mujoco", "kinematic", "both"),
+        default="mujoco",
+        help="simulator (both: run in each, outputs in <out>/<sim>/)",
+    )
+    p.add_argument(
+        "--sweep",
+        action="store_true",
+        help="also shift the obstacles' starts and report how often the outcome holds",
+    )
+    p.add_argument("--sweep-offset", type=float, default=0.05, help="sweep range [m] (0.05)")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+    p.set_defaults(func=cmd_paper)
+
+    bench = sub.add_parser(
+        "bench",
+        help="benchmarks (latency, randomized suite)",
+        description="Benchmarks: controller latency, randomized suite.",
+    )
+    bsub = bench.add_subparsers(dest="bench", required=True, metavar="BENCH")
+    p = bsub.add_parser(
+        "latency",
+        help="controller step time vs number of obstacles",
+        description="Time the full controller step (median, p99, max after "
+        "warm-up) for several obstacle counts; write JSON and a log-log plot.",
+    )
+    p.add_argument("--robot", default="panda", help="robot name (default panda)")
+    p.add_argument("--obstacles", default="1,2,5,10,20,50,100", help="comma-separated counts")
+    p.add_argument("--steps", type=int, default=2000, help="timed steps per count (>= 2000)")
+    p.add_argument("--warmup", type=int, default=200, help="untimed warm-up steps")
+    p.add_argument("--method", choices=METHOD_CHOICES, default="rwoa", help="controller")
+    p.add_argument("--seed", type=int, default=0, help="seed of the obstacle layout")
+    p.add_argument("--json", required=True, help="output JSON file")
+    p.add_argument("--plot", default=None, help="log-log PNG (default: next to the JSON)")
+    p.set_defaults(func=cmd_bench_latency)
+
+    p = bsub.add_parser(
+        "suite",
+        help="randomized moving-obstacle scenarios, several methods",
+        description="Seeded random Panda scenarios, each method in MuJoCo; "
+        "writes results.csv, report.md and plots.",
+    )
+    p.add_argument("--scenarios", type=int, default=200, help="number of scenarios")
+    p.add_argument("--seed", type=int, default=0, help="seed (same seed, same scenarios)")
+    p.add_argument("--methods", default="none,ds,rwoa,apf,neo", help="comma-separated methods")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local processes (default) or a Ray cluster (pip install rwoa[ray])",
+    )
+    p.add_argument("--workers", type=int, default=None, help="parallel workers (default: CPUs)")
+    p.add_argument("--sim", choices=("mujoco", "kinematic"), default="mujoco", help="simulator")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.set_defaults(func=cmd_bench_suite)
+
+    p = sub.add_parser(
+        "learn-ds",
+        help="learn a stable DS (SEDS) from demonstrations",
+        description="Fit SEDS to demonstrations (CSV or NPZ) and save the model.",
+    )
+    p.add_argument("demos", help="demonstrations: CSV (id, t, x, y[, z]) or NPZ")
+    p.add_argument("--components", type=int, required=True, help="Gaussian components K")
+    p.add_argument("--out", required=True, help="output model .npz")
+    p.add_argument(
+        "--objective",
+        choices=("likelihood", "mse"),
+        default="likelihood",
+        help="SEDS objective (default likelihood)",
+    )
+    p.add_argument("--dt", type=float, default=None, help="sample period [s] if not in the file")
+    p.add_argument("--plot", default=None, help="streamline plot PNG")
+    p.set_defaults(func=cmd_learn_ds)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (RwoaError, ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"rwoa: error: {message}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("rwoa: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,211 @@
+"""Library functions behind the CLI: run a scenario with a method, the paper's Section VI.
+
+``run_scenario`` runs one method on one scenario and (optionally) writes
+``metrics.json``, ``trajectory.npz`` and plots; ``run_paper`` runs the three methods of
+Section VI and checks the paper's outcome table.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from rwoa.control import METHODS, ControllerParams, make_controller
+from rwoa.errors import InvalidInput
+from rwoa.obstacles import MovingObstacle
+
+
+class RunResult(NamedTuple):
+    """One method on one scenario."""
+
+    metrics: dict[str, Any]
+    episode: Any  # rwoa.sim.Episode
+
+
+def scenario_params(scenario) -> ControllerParams:
+    """The scenario's ``[controller]`` table as :class:`ControllerParams`."""
+    if isinstance(scenario.controller_params, ControllerParams):
+        return scenario.controller_params
+    return ControllerParams.from_dict(dict(scenario.controller))
+
+
+def load(source, robot=None, check: bool = True):
+    """Load a scenario (path or shipped name) with its controller table validated."""
+    from rwoa.sim.scenario import load_scenario
+
+    return load_scenario(source, robot, check=check, params_factory=ControllerParams)
+
+
+def run_scenario(
+    scenario,
+    method: str,
+    simulator: str | None = None,
+    *,
+    robot=None,
+    out_dir: str | Path | None = None,
+    progress: bool | None = None,
+    plots: bool = True,
+) -> RunResult:
+    """Run ``method`` on ``scenario`` (a Scenario, a path or a shipped name).
+
+    With ``out_dir``, writes ``metrics.json``, ``trajectory.npz`` and (``plots``) PNG
+    plots there.
+    """
+    from rwoa.sim import compute_metrics, run_episode, save_trajectory, write_metrics
+
+    if not hasattr(scenario, "episode_setup"):
+        scenario = load(scenario, robot)
+    robot = scenario.load_robot() if robot is None else robot
+    params = scenario_params(scenario)
+    setup = scenario.episode_setup(robot)
+    controller = make_controller(
+        method, robot, scenario.make_ds(), params, target_orientation=setup.target_rotation
+    )
+    simulator = simulator or scenario.simulator
+    episode = run_episode(robot, controller, setup, simulator, method=method, progress=progress)
+    metrics = compute_metrics(episode)
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        write_metrics(out / "metrics.json", metrics)
+        save_trajectory(out / "trajectory.npz", episode)
+        if plots:
+            from rwoa.viz.plots import plot_episode
+
+            plot_episode(
+                episode,
+                out / "episode.png",
+                d_m=params.critical_distance,
+                d_i=params.influence_distance,
+            )
+    return RunResult(metrics, episode)
+
+
+def paper_outcome(methods: dict[str, dict[str, Any]]) -> dict[str, bool]:
+    """The paper's Section VI outcome, checked per method on metrics dictionaries.
+
+    none: the EE and the body collide; ds: EE clear, body collides; rwoa: no collision
+    and the EE reaches the target (<= 1 cm, <= 2 degrees).
+    """
+    checks = {}
+    if "none" in methods:
+        m = methods["none"]
+        checks["none"] = bool(m["ee_collision"] and m["body_collision"])
+    if "ds" in methods:
+        m = methods["ds"]
+        checks["ds"] = bool(not m["ee_collision"] and m["body_collision"])
+    if "rwoa" in methods:
+        m = methods["rwoa"]
+        checks["rwoa"] = bool(not m["collision"] and m["reached"])
+    return checks
+
+
+def run_paper(
+    out_dir: str | Path | None = None,
+    scenario: str | Path = "paper",
+    simulator: str | None = None,
+    methods: Sequence[str] = METHODS,
+    *,
+    progress: bool | None = None,
+) -> dict[str, Any]:
+    """Section VI: run the three methods, write ``summary.json``, each run's files under
+    ``<out>/<method>/`` and a side-by-side figure. Returns the summary."""
+    scenario = scenario if hasattr(scenario, "episode_setup") else load(scenario)
+    robot = scenario.load_robot()
+    results = {}
+    for method in methods:
+        method_dir = None if out_dir is None else Path(out_dir) / method
+        results[method] = run_scenario(
+            scenario, method, simulator, robot=robot, out_dir=method_dir, progress=progress
+        )
+    metrics = {name: result.metrics for name, result in results.items()}
+    summary = {
+        "scenario": scenario.name,
+        "simulator": simulator or scenario.simulator,
+        "methods": metrics,
+        "outcome": paper_outcome(metrics),
+    }
+    if out_dir is not None:
+        from rwoa.viz.plots import plot_comparison
+
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
+        params = scenario_params(scenario)
+        plot_comparison(
+            {name: result.episode for name, result in results.items()},
+            out / "comparison.png",
+            d_m=params.critical_distance,
+            d_i=params.influence_distance,
+        )
+    return summary
+
+
+def shift_obstacles(scenario, offsets: np.ndarray):
+    """A copy of ``scenario`` with obstacle k's whole motion shifted by ``offsets[k]`` [m]."""
+    offsets = np.asarray(offsets, dtype=float)
+    if offsets.shape != (len(scenario.obstacles), 3):
+        raise InvalidInput("offsets", offsets, f"an array ({len(scenario.obstacles)}, 3)")
+    shifted = tuple(
+        MovingObstacle(moving.shape, _ShiftedMotion(moving.motion, offset))
+        for moving, offset in zip(scenario.obstacles, offsets, strict=True)
+    )
+    return replace(scenario, obstacles=shifted)
+
+
+class _ShiftedMotion:
+    """A motion model translated by a constant offset."""
+
+    def __init__(self, motion, offset: np.ndarray):
+        self.motion, self.offset = motion, offset
+
+    def state(self, t: float):
+        state = self.motion.state(t)
+        return state._replace(center=state.center + self.offset)
+
+
+def sweep_paper(
+    scenario: str | Path = "paper",
+    simulator: str | None = None,
+    *,
+    offset_m: float = 0.05,
+    samples: int = 3,
+    seed: int | None = None,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Shift each obstacle's start by offsets in ``[-offset_m, offset_m]`` per axis
+    (a grid of ``samples`` values along each obstacle's x, y, z; or ``samples`` random
+    draws when ``seed`` is given) and report how often the paper's outcome holds."""
+    scenario = scenario if hasattr(scenario, "episode_setup") else load(scenario)
+    robot = scenario.load_robot()
+    count = len(scenario.obstacles)
+    if seed is None:
+        values = np.linspace(-offset_m, offset_m, samples)
+        cases = []
+        for k in range(count):
+            for axis in range(3):
+                for v in values:
+                    offsets = np.zeros((count, 3))
+                    offsets[k, axis] = v
+                    cases.append(offsets)
+    else:
+        rng = np.random.default_rng(seed)
+        cases = [rng.uniform(-offset_m, offset_m, (count, 3)) for _ in range(samples)]
+    rows = []
+    for offsets in cases:
+        shifted = shift_obstacles(scenario, offsets)
+        metrics = {
+            method: run_scenario(shifted, method, simulator, robot=robot, progress=progress).metrics
+            for method in METHODS
+        }
+        outcome = paper_outcome(metrics)
+        rows.append(
+            {"offsets_m": offsets.tolist(), "outcome": outcome, "holds": all(outcome.values())}
+        )
+    held = sum(row["holds"] for row in rows)
+    return {"cases": len(rows), "held": held, "fraction": held / len(rows), "rows": rows}

@@ -145,10 +145,10 @@ def cmd_bench_suite(args) -> int:
 
 
 def cmd_learn_ds(args) -> int:
-    from rwoa.ds.seds import learn_ds_command
+    from rwoa.ds.demos import learn_ds_command
 
     summary = learn_ds_command(
-        args.demos, args.components, args.out, args.objective, args.dt, args.plot
+        args.demos, args.components, args.out, args.objective, args.dt, args.plot, seed=args.seed
     )
     print(json.dumps(summary, indent=2))
     return 0
@@ -290,6 +290,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--dt", type=float, default=None, help="sample period [s] if not in the file")
     p.add_argument("--plot", default=None, help="streamline plot PNG")
+    p.add_argument("--seed", type=int, default=0, help="seed of the EM initialization")
     p.set_defaults(func=cmd_learn_ds)
     return parser
 

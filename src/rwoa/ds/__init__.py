@@ -1,5 +1,18 @@
-"""Dynamical systems ``x_dot = f(x)`` (paper Eq 1-2)."""
+"""Dynamical systems ``x_dot = f(x)`` (paper Eq 1-2): linear, user callables, SEDS."""
 
 from rwoa.ds.base import CallableDS, DynamicalSystem, LinearDS
+from rwoa.ds.demos import Demonstrations, estimate_velocities, load_demonstrations, load_lasa
+from rwoa.ds.seds import SEDS, fit_seds, load_seds
 
-__all__ = ["CallableDS", "DynamicalSystem", "LinearDS"]
+__all__ = [
+    "SEDS",
+    "CallableDS",
+    "Demonstrations",
+    "DynamicalSystem",
+    "LinearDS",
+    "estimate_velocities",
+    "fit_seds",
+    "load_demonstrations",
+    "load_lasa",
+    "load_seds",
+]

@@ -20,7 +20,9 @@ from rwoa.errors import InvalidInput
 class DynamicalSystem(Protocol):
     """``x_dot = f(x)`` (Eq 1), batched over leading axes."""
 
-    attractor: np.ndarray  # (d,) [m]
+    @property
+    def attractor(self) -> np.ndarray:  # (d,) [m]
+        ...
 
     def __call__(self, x: np.ndarray) -> np.ndarray:  # (..., d) -> (..., d)
         ...

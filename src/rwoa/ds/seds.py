@@ -1,6 +1,6 @@
 """SEDS: a stable DS learned from demonstrations (Khansari-Zadeh & Billard, T-RO 2011).
 
-The model is a Gaussian mixture over ``(x, x_dot)`` regressed by GMR (SEDS Eq 7-9):
+The model is a Gaussian mixture over ``(x, x_dot)`` regressed by Gaussian mixture regression (GMR):
 
     x_dot = f(x) = sum_k h_k(x) A_k (x - x*),
     h_k(x) = pi_k N(x; mu_k, Sigma_k) / sum_j pi_j N(x; mu_j, Sigma_j),
@@ -39,17 +39,16 @@ from types import MappingProxyType
 from typing import Any, NamedTuple
 
 import numpy as np
-from scipy.optimize import minimize
-from scipy.special import logsumexp
 
 from rwoa._validate import finite_array, positive_scalar
+from rwoa.ds.demos import estimate_velocities
 from rwoa.errors import InvalidInput
 
 OBJECTIVES = ("likelihood", "mse")
 FORMAT_VERSION = 1
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
-_MAHALANOBIS_CAP = 1e300  # keeps log-responsibilities finite for points far from all data
+_WHITENED_CAP = 1e150  # keeps log-responsibilities finite far from all data
 
 
 # --------------------------------------------------------------------------------------
@@ -57,7 +56,7 @@ _MAHALANOBIS_CAP = 1e300  # keeps log-responsibilities finite for points far fro
 # --------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SEDS:
     """A SEDS model: ``f(x) = sum_k h_k(x) A_k (x - x*)`` (GMR of a stable GMM).
 
@@ -82,10 +81,11 @@ class SEDS:
     metadata: Mapping[str, Any] = field(default_factory=dict)
     """JSON-serializable facts about the fit (data size, losses, seed, ...)."""
 
-    _precision_factors: np.ndarray = field(init=False, repr=False, compare=False)
-    _precision_offsets: np.ndarray = field(init=False, repr=False, compare=False)
-    _log_weights: np.ndarray = field(init=False, repr=False, compare=False)
-    _stacked_matrices: np.ndarray = field(init=False, repr=False, compare=False)
+    # derived in __post_init__ for a fast __call__ (see the comment there)
+    _projection: np.ndarray = field(init=False, repr=False)  # (d, K d + K (d+1))
+    _offsets: np.ndarray = field(init=False, repr=False)  # (K d + K (d+1),)
+    _half_block_sums: np.ndarray = field(init=False, repr=False)  # (K d, K)
+    _log_weights: np.ndarray = field(init=False, repr=False)  # (K,)
 
     def __post_init__(self) -> None:
         attractor = finite_array("attractor", self.attractor)
@@ -120,8 +120,24 @@ class SEDS:
         except (TypeError, ValueError) as exc:
             raise InvalidInput("metadata", self.metadata, "a JSON-serializable mapping") from exc
 
-        inverse_factors = np.linalg.inv(factors)  # (K, d, d): L_k^-1, Sigma_k^-1 = W^T W
+        # Precomputed for __call__: one product x @ projection - offsets gives, per component,
+        # W_k (x - mu_k) with W_k = L_k^-1 (whitened; |.|^2 is the Mahalanobis distance),
+        # then per component [A_k (x - x*), 1] (the 1 sums the responsibilities in the same
+        # product that mixes the velocities).
+        inverse_factors = np.linalg.inv(factors)  # (K, d, d)
         log_determinants = 2.0 * np.log(np.diagonal(factors, axis1=1, axis2=2)).sum(axis=1)
+        velocity_blocks = np.concatenate([matrices, np.zeros((k, 1, d))], axis=1)  # (K, d+1, d)
+        projection = np.concatenate(
+            [inverse_factors.reshape(k * d, d).T, velocity_blocks.reshape(k * (d + 1), d).T],
+            axis=1,
+        )  # (d, K d + K (d+1))
+        velocity_offsets = np.concatenate(
+            [matrices @ attractor, -np.ones((k, 1))], axis=1
+        )  # (K, d+1)
+        offsets = np.concatenate(
+            [(inverse_factors @ means[:, :, None]).reshape(k * d), velocity_offsets.ravel()]
+        )
+        block_sums = np.kron(np.eye(k), np.ones((d, 1)))  # (K d, K): sums each block of d
         for name, value in (
             ("attractor", attractor),
             ("priors", priors),
@@ -130,10 +146,10 @@ class SEDS:
             ("matrices", matrices),
             ("velocity_covariances", velocity_covariances),
             ("metadata", MappingProxyType(metadata)),
-            ("_precision_factors", inverse_factors.reshape(k * d, d)),  # (K d, d)
-            ("_precision_offsets", np.einsum("kij,kj->ki", inverse_factors, means).ravel()),
-            ("_log_weights", np.log(priors) - 0.5 * log_determinants),  # (K,)
-            ("_stacked_matrices", matrices.reshape(k * d, d)),  # (K d, d)
+            ("_projection", np.ascontiguousarray(projection)),
+            ("_offsets", offsets),
+            ("_half_block_sums", -0.5 * block_sums),
+            ("_log_weights", np.log(priors) - 0.5 * log_determinants),
         ):
             object.__setattr__(self, name, value)
 
@@ -150,46 +166,58 @@ class SEDS:
     @property
     def means(self) -> np.ndarray:
         """Joint means ``[mu_k, A_k (mu_k - x*)]`` (K, 2d) [m, m/s] of the GMM over (x, x_dot)."""
-        velocity_means = np.einsum("kij,kj->ki", self.matrices, self.position_means - self.attractor)
+        relative_means = self.position_means - self.attractor  # (K, d)
+        velocity_means = np.einsum("kij,kj->ki", self.matrices, relative_means)
         return np.concatenate([self.position_means, velocity_means], axis=1)
 
     @property
     def covariances(self) -> np.ndarray:
-        """Joint covariances (K, 2d, 2d) of the GMM over (x, x_dot) (SEDS Eq 8-9 blocks)."""
+        """Joint covariances (K, 2d, 2d) of the GMM over (x, x_dot)."""
         cross = self.matrices @ self.position_covariances  # (K, d, d): Sigma_dot_x
         velocity = cross @ np.swapaxes(self.matrices, 1, 2) + self.velocity_covariances
         top = np.concatenate([self.position_covariances, np.swapaxes(cross, 1, 2)], axis=2)
         bottom = np.concatenate([cross, velocity], axis=2)
         return np.concatenate([top, bottom], axis=1)
 
+    @property
+    def contraction_rate(self) -> float:
+        """Guaranteed rate [1/s]: ``min_k -lambda_max((A_k + A_k^T) / 2)``.
+
+        Along any solution ``d|x - x*|/dt <= -rate |x - x*|`` (V = |x - x*|^2 / 2).
+        """
+        symmetric = 0.5 * (self.matrices + np.swapaxes(self.matrices, 1, 2))
+        return float(-np.linalg.eigvalsh(symmetric).max())
+
     def responsibilities(self, x: np.ndarray) -> np.ndarray:
-        """``h_k(x)`` (..., K) for positions ``x`` (..., d), computed with log-sum-exp."""
-        x = self._positions(x)
-        return self._responsibilities(x)
+        """``h_k(x)`` (..., K) for positions ``x`` (..., d) [m]."""
+        projected = self._positions(x) @ self._projection - self._offsets
+        h = self._unnormalized_responsibilities(projected)
+        return h / h.sum(axis=-1, keepdims=True)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        """Velocity ``x_dot`` (..., d) [m/s] at positions ``x`` (..., d) [m]."""
+        """Velocity ``x_dot`` (..., d) [m/s] at positions ``x`` (..., d) [m], by GMR."""
         x = self._positions(x)
-        h = self._responsibilities(x)  # (..., K)
-        shape = x.shape[:-1] + (self.priors.size, x.shape[-1])
-        velocities = ((x - self.attractor) @ self._stacked_matrices.T).reshape(shape)  # (..., K, d)
-        return np.einsum("...k,...kd->...d", h, velocities)
+        projected = x @ self._projection - self._offsets  # (..., K d + K (d+1))
+        h = self._unnormalized_responsibilities(projected)  # (..., K)
+        k, d = self.priors.size, x.shape[-1]
+        blocks = projected[..., k * d :].reshape(x.shape[:-1] + (k, d + 1))  # [A_k z, 1]
+        mixed = (h[..., None, :] @ blocks)[..., 0, :]  # (..., d+1): [sum h A z, sum h]
+        return mixed[..., :d] / mixed[..., d:]
 
     def _positions(self, x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=float)
-        if x.ndim == 0 or x.shape[-1] != self.attractor.size:
+        if x.shape[-1:] != self.attractor.shape:
             raise InvalidInput("x", x, f"points of shape (..., {self.attractor.size})")
         if not np.isfinite(x).all():
             raise InvalidInput("x", x, "finite values (no NaN or inf)")
         return x
 
-    def _responsibilities(self, x: np.ndarray) -> np.ndarray:
-        shape = x.shape[:-1] + (self.priors.size, x.shape[-1])
-        whitened = (x @ self._precision_factors.T - self._precision_offsets).reshape(shape)
-        mahalanobis = np.minimum(np.einsum("...kd,...kd->...k", whitened, whitened), _MAHALANOBIS_CAP)
-        log_h = self._log_weights - 0.5 * mahalanobis  # (..., K)
-        h = np.exp(log_h - log_h.max(axis=-1, keepdims=True))
-        return h / h.sum(axis=-1, keepdims=True)
+    def _unnormalized_responsibilities(self, projected: np.ndarray) -> np.ndarray:
+        """``h_k`` up to a positive factor per point, by log-sum-exp (max weight is 1)."""
+        whitened = projected[..., : self._half_block_sums.shape[0]]  # (..., K d)
+        whitened = np.minimum(np.abs(whitened), _WHITENED_CAP)  # squares cannot overflow
+        log_h = (whitened * whitened) @ self._half_block_sums + self._log_weights  # (..., K)
+        return np.exp(log_h - np.maximum.reduce(log_h, axis=-1, keepdims=True))
 
     def save(self, path: str | Path) -> Path:
         """Write the model to ``path`` (``.npz``, no pickles); returns the path written."""
@@ -261,7 +289,9 @@ def _cholesky_or_raise(field_name: str, covariances: np.ndarray) -> np.ndarray:
     try:
         return np.linalg.cholesky(covariances)
     except np.linalg.LinAlgError as exc:
-        raise InvalidInput(field_name, "not positive definite", "symmetric positive definite") from exc
+        raise InvalidInput(
+            field_name, "not positive definite", "symmetric positive definite"
+        ) from exc
 
 
 # --------------------------------------------------------------------------------------
@@ -308,7 +338,9 @@ class ParameterLayout:
         if self.with_velocity_covariances:
             sizes.append(self.n_triangular)
         bounds = np.cumsum([0] + [k * s for s in sizes])
-        return [theta[a:b].reshape(k, s) for a, b, s in zip(bounds[:-1], bounds[1:], sizes)]
+        return [
+            theta[a:b].reshape(k, s) for a, b, s in zip(bounds[:-1], bounds[1:], sizes, strict=True)
+        ]
 
 
 class Parameters(NamedTuple):
@@ -374,7 +406,7 @@ def pack(parameters: Parameters, layout: ParameterLayout) -> np.ndarray:
         entries(parameters.symmetric_factors, False),
         parameters.skew[:, upper_rows, upper_cols],
     ]
-    if layout.with_velocity_covariances:
+    if parameters.velocity_factors is not None:
         blocks.append(entries(parameters.velocity_factors, True))
     return np.concatenate([block.ravel() for block in blocks])
 
@@ -391,38 +423,43 @@ def _factor_gradient(
     return gradient
 
 
-def _gaussian_terms(
-    points: np.ndarray, means: np.ndarray, factors: np.ndarray, floor: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per-component Gaussian log-densities of ``points`` (N, K, d) or (N, d).
+def _log_sum_exp(values: np.ndarray, axis: int) -> np.ndarray:
+    """``log sum exp`` along ``axis`` (kept as a length-1 axis), finite for finite input."""
+    top = values.max(axis=axis, keepdims=True)
+    return top + np.log(np.exp(values - top).sum(axis=axis, keepdims=True))
 
-    Returns ``log N`` (N, K), the residuals ``e = points - means`` (N, K, d) and the
-    precisions ``Sigma^-1`` (K, d, d) with ``Sigma = L L^T + floor I``.
+
+def _gaussian_terms(
+    residuals: np.ndarray, factors: np.ndarray, floor: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Gaussian log-densities of ``residuals`` (K, N, d) under ``Sigma = L L^T + floor I``.
+
+    Returns ``log N`` (K, N) and the precisions ``Sigma^-1`` (K, d, d).
     """
     d = factors.shape[-1]
     covariances = factors @ np.swapaxes(factors, 1, 2) + floor * np.eye(d)
     cholesky = np.linalg.cholesky(covariances)
     inverse = np.linalg.inv(cholesky)  # (K, d, d)
-    residuals = (points[:, None, :] if points.ndim == 2 else points) - means  # (N, K, d)
-    whitened = np.einsum("kij,nkj->nki", inverse, residuals)
+    whitened = residuals @ np.swapaxes(inverse, 1, 2)  # (K, N, d)
     log_determinants = 2.0 * np.log(np.diagonal(cholesky, axis1=1, axis2=2)).sum(axis=1)
-    log_density = -0.5 * (np.einsum("nki,nki->nk", whitened, whitened) + log_determinants)
+    log_density = -0.5 * ((whitened * whitened).sum(axis=-1) + log_determinants[:, None])
     log_density -= 0.5 * d * _LOG_2PI
-    precisions = np.swapaxes(inverse, 1, 2) @ inverse
-    return log_density, residuals, precisions
+    return log_density, np.swapaxes(inverse, 1, 2) @ inverse
 
 
 def _gaussian_gradients(
     weights: np.ndarray, residuals: np.ndarray, precisions: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``dJ/dmean`` (K, d) and ``dJ/dSigma`` (K, d, d) given ``weights = dJ/dlog N`` (N, K)."""
-    total = weights.sum(axis=0)  # (K,)
-    weighted_residuals = np.einsum("nk,nki->ki", weights, residuals)
-    mean_gradient = np.einsum("kij,kj->ki", precisions, weighted_residuals)
-    scatter = np.einsum("nk,nki,nkj->kij", weights, residuals, residuals)
-    covariance_gradient = 0.5 * (
-        precisions @ scatter @ precisions - total[:, None, None] * precisions
-    )
+    """``dJ/dmean`` (K, d) and ``dJ/dSigma`` (K, d, d) given ``weights = dJ/dlog N`` (K, N).
+
+    ``log N = -(log|Sigma| + e^T Sigma^-1 e) / 2 + const`` with ``e = residuals`` (K, N, d):
+    ``dlog N/dmean = Sigma^-1 e``, ``dlog N/dSigma = (Sigma^-1 e e^T Sigma^-1 - Sigma^-1) / 2``.
+    """
+    weighted = weights[:, :, None] * residuals  # (K, N, d)
+    mean_gradient = (precisions @ weighted.sum(axis=1)[:, :, None])[:, :, 0]
+    scatter = np.swapaxes(weighted, 1, 2) @ residuals  # (K, d, d)
+    total = weights.sum(axis=1)[:, None, None]  # (K, 1, 1)
+    covariance_gradient = 0.5 * (precisions @ scatter @ precisions - total * precisions)
     return mean_gradient, covariance_gradient
 
 
@@ -437,50 +474,61 @@ def objective_and_gradient(
 
     ``positions`` (N, d) are relative to ``x*``; ``velocities`` (N, d).
     ``"likelihood"``: ``J = -(1/N) sum_n log sum_k pi_k N(x_n; mu_k, Sigma_k)
-    N(x_dot_n; A_k x_n, Q_k)`` (SEDS Eq 12, the joint likelihood with the constrained
-    blocks). ``"mse"``: ``J = (1/2N) sum_n |f(x_n) - x_dot_n|^2`` (SEDS Eq 13).
+    N(x_dot_n; A_k x_n, Q_k)``, the joint likelihood of the constrained GMM (SEDS's
+    likelihood objective). ``"mse"``: ``J = (1/2N) sum_n |f(x_n) - x_dot_n|^2`` (SEDS's
+    mean-square-error objective).
     """
+    if objective not in OBJECTIVES:
+        raise InvalidInput("objective", objective, f"one of {OBJECTIVES}")
+    if layout.with_velocity_covariances != (objective == "likelihood"):
+        raise InvalidInput(
+            "layout.with_velocity_covariances",
+            layout.with_velocity_covariances,
+            "True for the likelihood objective and False for mse",
+        )
     p = unpack(theta, layout)
     n = positions.shape[0]
     matrices = p.matrices(layout)  # (K, d, d)
-    log_priors = p.logits - logsumexp(p.logits)
-    log_position, position_residuals, position_precisions = _gaussian_terms(
-        positions, p.means, p.position_factors, layout.covariance_floor
+    log_priors = p.logits - _log_sum_exp(p.logits, axis=0)  # (K,)
+    position_residuals = positions - p.means[:, None, :]  # (K, N, d)
+    log_position, position_precisions = _gaussian_terms(
+        position_residuals, p.position_factors, layout.covariance_floor
     )
-    predictions = np.einsum("kij,nj->nki", matrices, positions)  # (N, K, d): A_k x_n
+    predictions = positions @ np.swapaxes(matrices, 1, 2)  # (K, N, d): A_k x_n
+    log_h = log_priors[:, None] + log_position  # (K, N)
 
-    if objective == "likelihood":
-        velocity_residuals = velocities[:, None, :] - predictions  # (N, K, d)
-        log_velocity, _, velocity_precisions = _gaussian_terms(
-            velocity_residuals, np.zeros_like(p.means), p.velocity_factors, layout.covariance_floor
+    velocity_blocks = []  # gradient of the Q factors (likelihood only)
+    if p.velocity_factors is not None:  # the likelihood objective
+        velocity_residuals = velocities - predictions  # (K, N, d): u = x_dot - A x
+        log_velocity, velocity_precisions = _gaussian_terms(
+            velocity_residuals, p.velocity_factors, layout.covariance_floor
         )
-        log_joint = log_priors + log_position + log_velocity  # (N, K)
-        log_total = logsumexp(log_joint, axis=1)  # (N,)
-        value = -log_total.mean()
-        weights = -np.exp(log_joint - log_total[:, None]) / n  # dJ/dlog_joint (N, K)
-        # log N(u; 0, Q) with u = x_dot - A x: dJ/dA_k = Q_k^-1 sum_n w_nk u_nk x_n^T
-        weighted_velocity = np.einsum("nk,nki,nj->kij", weights, velocity_residuals, positions)
-        matrix_gradient = velocity_precisions @ weighted_velocity
+        log_joint = log_h + log_velocity  # (K, N)
+        log_total = _log_sum_exp(log_joint, axis=0)  # (1, N)
+        value = -float(log_total.mean())
+        weights = -np.exp(log_joint - log_total) / n  # dJ/dlog_joint (K, N)
+        # dlog N(u; 0, Q)/dA = Q^-1 u x^T
+        weighted = weights[:, :, None] * velocity_residuals  # (K, N, d)
+        matrix_gradient = velocity_precisions @ (np.swapaxes(weighted, 1, 2) @ positions)
         _, velocity_covariance_gradient = _gaussian_gradients(
             weights, velocity_residuals, velocity_precisions
         )
-    elif objective == "mse":
-        log_h = log_priors + log_position
-        h = np.exp(log_h - logsumexp(log_h, axis=1, keepdims=True))  # (N, K)
-        errors = np.einsum("nk,nki->ni", h, predictions) - velocities  # (N, d)
-        value = 0.5 * np.einsum("ni,ni->", errors, errors) / n
-        residuals = errors / n  # dJ/df(x_n)
-        matrix_gradient = np.einsum("nk,ni,nj->kij", h, residuals, positions)
-        g = np.einsum("ni,nki->nk", residuals, predictions)  # dJ/dh_nk
-        weights = h * (g - np.einsum("nk,nk->n", h, g)[:, None])  # dJ/dlog_h (N, K)
-        velocity_covariance_gradient = None
-    else:
-        raise InvalidInput("objective", objective, f"one of {OBJECTIVES}")
+        velocity_blocks.append(
+            _factor_gradient(p.velocity_factors, velocity_covariance_gradient, log_diagonal=True)
+        )
+    else:  # the mse objective
+        h = np.exp(log_h - _log_sum_exp(log_h, axis=0))  # (K, N)
+        errors = (h[:, :, None] * predictions).sum(axis=0) - velocities  # (N, d)
+        value = 0.5 * float((errors * errors).sum()) / n
+        residuals = errors / n  # dJ/df(x_n) (N, d)
+        matrix_gradient = (h[:, :, None] * residuals).swapaxes(1, 2) @ positions  # (K, d, d)
+        g = (predictions * residuals).sum(axis=-1)  # (K, N): dJ/dh_kn
+        weights = h * (g - (h * g).sum(axis=0))  # dJ/dlog_h (K, N)
 
     mean_gradient, position_covariance_gradient = _gaussian_gradients(
         weights, position_residuals, position_precisions
     )
-    logit_gradient = weights.sum(axis=0) - np.exp(log_priors) * weights.sum()
+    logit_gradient = weights.sum(axis=1) - np.exp(log_priors) * weights.sum()
     b = p.symmetric_factors
     rows, cols = np.tril_indices(layout.dimension)
     upper_rows, upper_cols = np.triu_indices(layout.dimension, 1)
@@ -492,12 +540,9 @@ def objective_and_gradient(
         _factor_gradient(p.position_factors, position_covariance_gradient, log_diagonal=True),
         symmetric_gradient[:, rows, cols],
         skew_gradient[:, upper_rows, upper_cols],
+        *velocity_blocks,
     ]
-    if layout.with_velocity_covariances:
-        blocks.append(
-            _factor_gradient(p.velocity_factors, velocity_covariance_gradient, log_diagonal=True)
-        )
-    return float(value), np.concatenate([block.ravel() for block in blocks])
+    return value, np.concatenate([block.ravel() for block in blocks])
 
 
 # --------------------------------------------------------------------------------------
@@ -526,8 +571,6 @@ def training_data(
     (the largest distance of a sample to the mean end point) of the mean end point.
     With more than ``max_samples`` samples in all, each trajectory is subsampled evenly.
     """
-    from rwoa.ds.demos import estimate_velocities
-
     dt = positive_scalar("dt", dt)
     arrays = _trajectory_list("trajectories", trajectories)
     d = arrays[0].shape[1]
@@ -537,9 +580,11 @@ def training_data(
         velocity_arrays = _trajectory_list("velocities", velocities, minimum_length=1)
         if len(velocity_arrays) != len(arrays):
             raise InvalidInput(
-                "velocities", f"{len(velocity_arrays)} arrays", f"{len(arrays)} (one per trajectory)"
+                "velocities",
+                f"{len(velocity_arrays)} arrays",
+                f"{len(arrays)} arrays, one per trajectory",
             )
-        for i, (a, v) in enumerate(zip(arrays, velocity_arrays)):
+        for i, (a, v) in enumerate(zip(arrays, velocity_arrays, strict=True)):
             if v.shape != a.shape:
                 raise InvalidInput(f"velocities[{i}]", v.shape, f"the trajectory's shape {a.shape}")
     tolerance = positive_scalar("target_tolerance", target_tolerance)
@@ -562,8 +607,8 @@ def training_data(
             np.unique(np.linspace(0, a.shape[0] - 1, max(2, round(a.shape[0] * fraction))).round())
             for a in arrays
         ]
-        arrays = [a[idx.astype(int)] for a, idx in zip(arrays, keep)]
-        velocity_arrays = [v[idx.astype(int)] for v, idx in zip(velocity_arrays, keep)]
+        arrays = [a[idx.astype(int)] for a, idx in zip(arrays, keep, strict=True)]
+        velocity_arrays = [v[idx.astype(int)] for v, idx in zip(velocity_arrays, keep, strict=True)]
     positions = np.concatenate(arrays) - attractor
     return TrainingData(attractor, positions.reshape(-1, d), np.concatenate(velocity_arrays))
 
@@ -579,7 +624,7 @@ def _trajectory_list(
         raise InvalidInput(name, trajectories, "a list of (T_i, d) arrays") from exc
     if not items:
         raise InvalidInput(name, items, "at least one (T_i, d) array")
-    arrays = []
+    arrays: list[np.ndarray] = []
     for i, item in enumerate(items):
         array = finite_array(f"{name}[{i}]", item)
         if array.ndim != 2 or array.shape[1] == 0:
@@ -605,7 +650,7 @@ def fit_seds(
     velocities: Sequence[np.ndarray] | None = None,
     seed: int = 0,
     max_iterations: int = 1000,
-    stability_margin: float = 1e-3,
+    stability_margin: float = 0.05,
     covariance_floor: float = 1e-4,
     target_tolerance: float = 0.05,
     max_samples: int | None = 2000,
@@ -616,12 +661,15 @@ def fit_seds(
         trajectories: positions (T_i, d) [m] of each demonstration, ending at the target.
         dt: sampling period [s] (used to differentiate positions when ``velocities`` is None).
         n_components: K, the number of Gaussians (>= 1).
-        objective: ``"likelihood"`` (SEDS Eq 12) or ``"mse"`` (SEDS Eq 13).
+        objective: ``"likelihood"`` or ``"mse"`` (the two SEDS objectives).
         velocities: optional velocities (T_i, d) [m/s], one array per trajectory.
         seed: seeds EM's initialization; the fit is deterministic given it.
         max_iterations: L-BFGS-B iteration limit.
-        stability_margin: eps in normalized units (velocity RMS / position RMS [1/s]):
-            every ``A_k + A_k^T <= -2 eps I``.
+        stability_margin: eps, in units of velocity RMS / position RMS [1/s]: every
+            ``A_k + A_k^T <= -2 eps I`` in normalized units, so ``|x - x*|`` shrinks at
+            least at the rate ``eps * velocity RMS / position RMS`` [1/s] (reported by
+            :attr:`SEDS.contraction_rate`). Smaller values fit curved motions a little
+            better but can leave regions where the flow is very slow.
         covariance_floor: r, added to every covariance, in normalized units (squared).
         target_tolerance: how far, relative to the data's extent, the end points may lie
             from their mean.
@@ -630,6 +678,8 @@ def fit_seds(
     Returns:
         The fitted :class:`SEDS`; its ``metadata`` holds the losses and optimizer result.
     """
+    # imported here: slow to import, and only needed for fitting
+    from scipy.optimize import minimize
     from sklearn.mixture import GaussianMixture
 
     if isinstance(n_components, bool) or not isinstance(n_components, int | np.integer):
@@ -689,7 +739,7 @@ def fit_seds(
     else:
         velocity_covariances = fitted.velocity_factors @ np.swapaxes(fitted.velocity_factors, 1, 2)
         velocity_covariances = velocity_covariances + floor * identity
-    priors = np.exp(fitted.logits - logsumexp(fitted.logits))
+    priors = np.exp(fitted.logits - _log_sum_exp(fitted.logits, axis=0))
     metadata = {
         "dt": float(dt),
         "n_trajectories": len(trajectories),
@@ -735,7 +785,7 @@ def _initial_parameters(
     fit of ``x_dot = A x`` (so ``b_k = 0`` in target coordinates), whose symmetric part is
     then clipped to eigenvalues <= -(eps + 0.01).
     """
-    k, d = layout.n_components, layout.dimension
+    d = layout.dimension
     identity = np.eye(d)
     weights = gamma + 1e-12  # (N, K)
     xx = np.einsum("nk,ni,nj->kij", weights, x, x) + 1e-6 * identity
@@ -756,7 +806,8 @@ def _initial_parameters(
         residuals = v[:, None, :] - np.einsum("kij,nj->nki", matrices, x)  # (N, K, d)
         scatter = np.einsum("nk,nki,nkj->kij", weights, residuals, residuals)
         # Q_k = scatter + 2 r I, so C C^T = Q_k - r I stays positive definite.
-        covariances = scatter / weights.sum(axis=0)[:, None, None] + layout.covariance_floor * identity
+        counts = weights.sum(axis=0)[:, None, None]  # (K, 1, 1)
+        covariances = scatter / counts + layout.covariance_floor * identity
         velocity_factors = np.linalg.cholesky(_symmetrized(covariances))
     return Parameters(
         logits=np.log(mixture.weights_),
@@ -783,7 +834,7 @@ def _residual_covariances(
     whitened = np.linalg.solve(cholesky[None], (x[:, None, :] - means)[..., None])[..., 0]
     log_h = logits - np.log(np.diagonal(cholesky, axis1=1, axis2=2)).sum(axis=1)
     log_h = log_h - 0.5 * np.einsum("nki,nki->nk", whitened, whitened)
-    h = np.exp(log_h - logsumexp(log_h, axis=1, keepdims=True)) + 1e-12  # (N, K)
+    h = np.exp(log_h - _log_sum_exp(log_h, axis=1)) + 1e-12  # (N, K)
     residuals = v[:, None, :] - np.einsum("kij,nj->nki", matrices, x)
     scatter = np.einsum("nk,nki,nkj->kij", h, residuals, residuals)
     return scatter / h.sum(axis=0)[:, None, None] + floor * np.eye(d)

@@ -1,0 +1,553 @@
+"""Scenario files (TOML): robot, start, target, DS, obstacles and their motion, rates.
+
+Format (every key is checked; unknown keys, wrong types and out-of-range values raise
+:class:`~rwoa.errors.InvalidInput` naming the key path, e.g.
+``obstacles[1].motion.velocity``)::
+
+    name = "paper"                  # optional, default: the file name
+    description = "..."             # optional
+    duration_s = 6.0                # > 0, a whole number of control periods
+    control_rate_hz = 100.0         # > 0 (default 100, the paper's rate)
+    physics_rate_hz = 1000.0        # >= 500, a whole multiple of control_rate_hz (default 1000)
+    simulator = "mujoco"            # or "kinematic" (default "mujoco")
+    q0 = [0.0, -0.785, ...]         # n joint positions, or a table {joint_name = value}
+                                    #   (joints not named start at 0)
+
+    [robot]
+    name = "panda"                  # rwoa.robot.load_robot(name, **other keys)
+
+    [target]
+    position = [0.5, 0.3, 0.4]      # [m], world frame
+    orientation = "initial"         # or a quaternion [w, x, y, z]
+
+    [ds]
+    type = "linear"                 # f(x) = -gain (x - target.position)
+    gain = 1.0                      # [1/s], a scalar > 0 or a 3x3 matrix
+    # type = "seds"; model = "model.npz"  (relative to the scenario file)
+
+    [controller]                    # free-form, handed to the controller's params
+    safety_gain = 2.0
+
+    [[obstacles]]
+    name = "obstacle 1"             # optional
+    axes = [0.1, 0.1, 0.15]         # semi-axes [m] > 0 (Eq 5)
+    powers = [1, 1, 1]              # positive integers (default 1: ellipsoid)
+    margin = 1.2                    # eta >= 1, scalar or 3 values (default 1)
+    reactivity = 1.0                # sigma > 0 (default 1)
+    smoothing = 1.0                 # rho > 0 (default 1)
+    [obstacles.motion]
+    type = "constant_velocity"      # static | constant_velocity | angular_velocity
+                                    # | waypoints | sinusoid
+    start = [0.5, -1.0, 0.5]
+    velocity = [0.0, 1.0, 0.0]
+
+Motion keys (orientation is an optional quaternion [w, x, y, z] everywhere):
+``static``: center. ``constant_velocity``: start, velocity, angular_velocity (optional).
+``angular_velocity``: center, angular_velocity. ``waypoints``: times, positions.
+``sinusoid``: center, amplitude, frequency, phase (optional).
+
+When a robot is at hand (given, or loaded with ``rwoa.robot.load_robot``), loading also
+checks ``q0`` against the joints and their limits and that no obstacle starts inside
+the robot (clearance at t = 0 measured by the simulator's own geometry).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import tomllib
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rwoa.errors import InvalidInput
+from rwoa.obstacles import (
+    ConstantAngularVelocity,
+    ConstantVelocity,
+    MovingObstacle,
+    Obstacle,
+    Sinusoid,
+    Static,
+    Waypoints,
+)
+from rwoa.rotations import quat_wxyz_to_matrix
+from rwoa.sim.base import MIN_PHYSICS_RATE_HZ
+
+_TOP_KEYS = {
+    "name",
+    "description",
+    "duration_s",
+    "control_rate_hz",
+    "physics_rate_hz",
+    "simulator",
+    "q0",
+    "robot",
+    "target",
+    "ds",
+    "controller",
+    "obstacles",
+}
+_REQUIRED_TOP = ("duration_s", "q0", "robot", "target", "ds")
+_OBSTACLE_KEYS = {"name", "axes", "powers", "margin", "reactivity", "smoothing", "motion"}
+_MOTIONS: dict[str, tuple[type, tuple[str, ...], tuple[str, ...]]] = {
+    # type: (class, required keys, optional keys)
+    "static": (Static, ("center",), ("orientation",)),
+    "constant_velocity": (
+        ConstantVelocity,
+        ("start", "velocity"),
+        ("angular_velocity", "orientation"),
+    ),
+    "angular_velocity": (
+        ConstantAngularVelocity,
+        ("center", "angular_velocity"),
+        ("orientation",),
+    ),
+    "waypoints": (Waypoints, ("times", "positions"), ("orientation",)),
+    "sinusoid": (Sinusoid, ("center", "amplitude", "frequency"), ("phase", "orientation")),
+}
+_SIMULATORS = ("mujoco", "kinematic")
+
+
+# --- small checks that name the key path ---------------------------------------------
+
+
+@contextlib.contextmanager
+def _at(path: str) -> Iterator[None]:
+    """Re-raise an InvalidInput from a constructor with ``path`` prefixed to its field."""
+    try:
+        yield
+    except InvalidInput as exc:
+        raise InvalidInput(f"{path}.{exc.field}", exc.value, exc.allowed) from None
+
+
+def _check_keys(table: dict, path: str, allowed: set[str], required=()) -> None:
+    for key in table:
+        if key not in allowed:
+            where = f"{path}.{key}" if path else key
+            raise InvalidInput(where, table[key], f"a known key; allowed: {sorted(allowed)}")
+    for key in required:
+        if key not in table:
+            where = f"{path}.{key}" if path else key
+            raise InvalidInput(where, "missing", "a required key")
+
+
+def _table(value, path: str) -> dict:
+    if not isinstance(value, dict):
+        raise InvalidInput(path, value, "a table")
+    return value
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _numeric(value, path: str):
+    """A number or (nested) list of numbers; rejects strings and booleans."""
+    if isinstance(value, list):
+        return [_numeric(v, f"{path}[{i}]") for i, v in enumerate(value)]
+    if not _is_number(value):
+        raise InvalidInput(path, value, "a number (or a list of numbers)")
+    return float(value)
+
+
+def _number(value, path: str, minimum: float | None = None, strict: bool = False) -> float:
+    if not _is_number(value) or not np.isfinite(value):
+        raise InvalidInput(path, value, "a finite number")
+    value = float(value)
+    if minimum is not None and (value <= minimum if strict else value < minimum):
+        raise InvalidInput(path, value, f"a number {'>' if strict else '>='} {minimum}")
+    return value
+
+
+def _vector(value, path: str, size: int) -> np.ndarray:
+    array = np.asarray(_numeric(value, path), dtype=float)
+    if array.shape != (size,):
+        raise InvalidInput(path, value, f"a list of {size} numbers")
+    if not np.all(np.isfinite(array)):
+        raise InvalidInput(path, value, "finite numbers")
+    return array
+
+
+def _string(value, path: str) -> str:
+    if not isinstance(value, str):
+        raise InvalidInput(path, value, "a string")
+    return value
+
+
+# --- the scenario ----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario file.
+
+    Attributes:
+        name: Scenario name (the ``name`` key, else the file stem).
+        path: The file it came from (None if built in code).
+        description: Free text.
+        robot_name: Name for ``rwoa.robot.load_robot``; robot_options its other keys.
+        q0: Initial joint positions as given: a tuple of n values or a {joint: value} dict.
+        target_position: (3,) [m].
+        target_orientation: (4,) quaternion (w, x, y, z), or None for "initial" (the EE
+            orientation at ``q0``).
+        ds_type: "linear" or "seds"; ds_gain: the linear gain; ds_model: the SEDS file.
+        obstacles: The moving obstacles; obstacle_names their names.
+        duration_s, control_rate_hz, physics_rate_hz: [s], [Hz], [Hz].
+        simulator: "mujoco" or "kinematic".
+        controller: The free-form ``[controller]`` table.
+        controller_params: ``params_factory(**controller)`` when a factory was given.
+    """
+
+    name: str
+    path: Path | None
+    description: str
+    robot_name: str
+    robot_options: dict[str, Any]
+    q0: tuple[float, ...] | dict[str, float]
+    target_position: np.ndarray
+    target_orientation: np.ndarray | None
+    ds_type: str
+    ds_gain: float | np.ndarray | None
+    ds_model: Path | None
+    obstacles: tuple[MovingObstacle, ...]
+    obstacle_names: tuple[str, ...]
+    duration_s: float
+    control_rate_hz: float
+    physics_rate_hz: float
+    simulator: str
+    controller: dict[str, Any] = field(default_factory=dict)
+    controller_params: Any = None
+
+    def moving_obstacles(self) -> list[MovingObstacle]:
+        """The obstacles with their motion models."""
+        return list(self.obstacles)
+
+    def load_robot(self):
+        """``rwoa.robot.load_robot(robot_name, **robot_options)``."""
+        from rwoa.robot import load_robot
+
+        return load_robot(self.robot_name, **self.robot_options)
+
+    def initial_configuration(self, robot) -> np.ndarray:
+        """``q0`` as an (n,) array in ``robot.joint_names`` order, checked against the limits."""
+        names = tuple(robot.joint_names)
+        if isinstance(self.q0, dict):
+            unknown = sorted(set(self.q0) - set(names))
+            if unknown:
+                raise InvalidInput(f"q0.{unknown[0]}", self.q0[unknown[0]], f"joints {names}")
+            q0 = np.array([self.q0.get(name, 0.0) for name in names])
+        else:
+            q0 = np.asarray(self.q0, dtype=float)
+            if q0.shape != (len(names),):
+                raise InvalidInput("q0", list(self.q0), f"{len(names)} values, one per joint")
+        lower = np.broadcast_to(np.asarray(robot.q_lower, dtype=float), q0.shape)
+        upper = np.broadcast_to(np.asarray(robot.q_upper, dtype=float), q0.shape)
+        for i, name in enumerate(names):
+            if not lower[i] <= q0[i] <= upper[i]:
+                where = f"q0.{name}" if isinstance(self.q0, dict) else f"q0[{i}]"
+                raise InvalidInput(where, q0[i], f"within [{lower[i]}, {upper[i]}] ({name})")
+        return q0
+
+    def target_pose(self, robot) -> tuple[np.ndarray, np.ndarray]:
+        """Target EE position (3,) [m] and rotation (3, 3); "initial" is the EE at q0."""
+        if self.target_orientation is None:
+            rotation = np.asarray(robot.ee_pose(self.initial_configuration(robot)).rotation)
+        else:
+            rotation = quat_wxyz_to_matrix(self.target_orientation)
+        return self.target_position.copy(), rotation
+
+    def make_ds(self):
+        """The DS of the ``[ds]`` table (SEDS through ``rwoa.ds.SEDS.load``)."""
+        if self.ds_type == "seds":
+            from rwoa.ds.seds import SEDS  # lazy: the DS-learning module
+
+            return SEDS.load(self.ds_model)
+        from rwoa.ds import LinearDS
+
+        return LinearDS(attractor=self.target_position, gain=self.ds_gain)
+
+    def episode_setup(self, robot):
+        """The :class:`~rwoa.sim.episode.EpisodeSetup` of this scenario for ``robot``."""
+        from rwoa.sim.episode import EpisodeSetup
+
+        position, rotation = self.target_pose(robot)
+        return EpisodeSetup(
+            q0=self.initial_configuration(robot),
+            obstacles=self.obstacles,
+            duration_s=self.duration_s,
+            control_rate_hz=self.control_rate_hz,
+            physics_rate_hz=self.physics_rate_hz,
+            target_position=position,
+            target_rotation=rotation,
+            name=self.name,
+            robot_name=self.robot_name,
+        )
+
+
+def _parse_q0(value) -> tuple[float, ...] | dict[str, float]:
+    if isinstance(value, dict):
+        return {str(k): _number(v, f"q0.{k}") for k, v in value.items()}
+    if not isinstance(value, list) or not value:
+        raise InvalidInput("q0", value, "a list of joint positions or a {joint = value} table")
+    return tuple(_number(v, f"q0[{i}]") for i, v in enumerate(value))
+
+
+def _parse_target(value) -> tuple[np.ndarray, np.ndarray | None]:
+    table = _table(value, "target")
+    _check_keys(table, "target", {"position", "orientation"}, ("position",))
+    position = _vector(table["position"], "target.position", 3)
+    orientation = table.get("orientation", "initial")
+    if orientation == "initial":
+        return position, None
+    if isinstance(orientation, str):
+        raise InvalidInput("target.orientation", orientation, '"initial" or [w, x, y, z]')
+    quaternion = _vector(orientation, "target.orientation", 4)
+    if np.linalg.norm(quaternion) < 1e-9:
+        raise InvalidInput("target.orientation", orientation, "a non-zero quaternion")
+    return position, quaternion / np.linalg.norm(quaternion)
+
+
+def _parse_ds(value, base: Path | None):
+    table = _table(value, "ds")
+    kind = _string(table.get("type", "linear"), "ds.type")
+    if kind == "linear":
+        _check_keys(table, "ds", {"type", "gain"})
+        gain = table.get("gain", 1.0)
+        if isinstance(gain, list):
+            matrix = np.asarray(_numeric(gain, "ds.gain"), dtype=float)
+            if matrix.shape != (3, 3):
+                raise InvalidInput("ds.gain", gain, "a number > 0 or a 3x3 matrix")
+            if np.linalg.eigvalsh(matrix + matrix.T).min() <= 0:
+                raise InvalidInput(
+                    "ds.gain", gain, "a matrix with a positive-definite symmetric part"
+                )
+            return kind, matrix, None
+        return kind, _number(gain, "ds.gain", 0.0, strict=True), None
+    if kind == "seds":
+        _check_keys(table, "ds", {"type", "model"}, ("model",))
+        model = Path(_string(table["model"], "ds.model"))
+        if not model.is_absolute() and base is not None:
+            model = base / model
+        if not model.is_file():
+            raise InvalidInput("ds.model", str(model), "an existing SEDS model file")
+        return kind, None, model
+    raise InvalidInput("ds.type", kind, '"linear" or "seds"')
+
+
+def _parse_motion(value, path: str):
+    table = _table(value, path)
+    if "type" not in table:
+        raise InvalidInput(f"{path}.type", "missing", f"one of {sorted(_MOTIONS)}")
+    kind = _string(table["type"], f"{path}.type")
+    if kind not in _MOTIONS:
+        raise InvalidInput(f"{path}.type", kind, f"one of {sorted(_MOTIONS)}")
+    cls, required, optional = _MOTIONS[kind]
+    _check_keys(table, path, {"type", *required, *optional}, required)
+    kwargs = {key: _numeric(v, f"{path}.{key}") for key, v in table.items() if key != "type"}
+    if kind == "waypoints":
+        times, positions = kwargs["times"], kwargs["positions"]
+        if not isinstance(times, list):
+            raise InvalidInput(f"{path}.times", table["times"], "a list of times [s]")
+        if not isinstance(positions, list) or any(
+            not isinstance(p, list) or len(p) != 3 for p in positions
+        ):
+            raise InvalidInput(f"{path}.positions", table["positions"], "a list of [x, y, z]")
+    for key in ("center", "start", "velocity", "angular_velocity", "amplitude"):
+        if key in kwargs:
+            _vector(table[key], f"{path}.{key}", 3)
+    if "orientation" in kwargs:
+        quaternion = _vector(table["orientation"], f"{path}.orientation", 4)
+        if np.linalg.norm(quaternion) < 1e-9:
+            raise InvalidInput(f"{path}.orientation", table["orientation"], "a non-zero quaternion")
+    if "frequency" in kwargs:
+        _number(table["frequency"], f"{path}.frequency", 0.0, strict=True)
+    with _at(path):
+        return cls(**kwargs)
+
+
+def _parse_obstacle(value, index: int) -> tuple[str, MovingObstacle]:
+    path = f"obstacles[{index}]"
+    table = _table(value, path)
+    _check_keys(table, path, _OBSTACLE_KEYS, ("axes", "motion"))
+    name = _string(table.get("name", f"obstacle {index + 1}"), f"{path}.name")
+    axes = _vector(table["axes"], f"{path}.axes", 3)
+    if np.any(axes <= 0):
+        raise InvalidInput(f"{path}.axes", table["axes"], "three semi-axes > 0 [m]")
+    kwargs: dict[str, Any] = {"center": np.zeros(3), "axes": axes}
+    for key in ("powers", "margin"):
+        if key in table:
+            kwargs[key] = _numeric(table[key], f"{path}.{key}")
+    for key in ("reactivity", "smoothing"):
+        if key in table:
+            kwargs[key] = _number(table[key], f"{path}.{key}", 0.0, strict=True)
+    with _at(path):
+        shape = Obstacle(**kwargs)
+    motion = _parse_motion(table["motion"], f"{path}.motion")
+    return name, MovingObstacle(shape, motion)
+
+
+def parse_scenario(
+    data: dict,
+    *,
+    path: Path | None = None,
+    params_factory: Callable[..., Any] | None = None,
+) -> Scenario:
+    """Validate a scenario table (already parsed from TOML); see the module docstring."""
+    _check_keys(data, "", _TOP_KEYS, _REQUIRED_TOP)
+    name = _string(data.get("name", path.stem if path else "scenario"), "name")
+    description = _string(data.get("description", ""), "description")
+    duration = _number(data["duration_s"], "duration_s", 0.0, strict=True)
+    control_rate = _number(data.get("control_rate_hz", 100.0), "control_rate_hz", 0.0, strict=True)
+    physics_rate = _number(data.get("physics_rate_hz", 1000.0), "physics_rate_hz")
+    if physics_rate < MIN_PHYSICS_RATE_HZ:
+        raise InvalidInput("physics_rate_hz", physics_rate, ">= 500 Hz (timestep <= 2 ms)")
+    ratio = physics_rate / control_rate
+    if abs(ratio - round(ratio)) > 1e-6 * ratio:
+        raise InvalidInput("physics_rate_hz", physics_rate, "a whole multiple of control_rate_hz")
+    periods = duration * control_rate
+    if abs(periods - round(periods)) > 1e-6 * max(1.0, periods):
+        raise InvalidInput("duration_s", duration, "a whole number of control periods")
+    simulator = _string(data.get("simulator", "mujoco"), "simulator")
+    if simulator not in _SIMULATORS:
+        raise InvalidInput("simulator", simulator, f"one of {list(_SIMULATORS)}")
+
+    robot = _table(data["robot"], "robot")
+    if "name" not in robot:
+        raise InvalidInput("robot.name", "missing", "a robot name, e.g. 'panda'")
+    robot_name = _string(robot["name"], "robot.name")
+    robot_options = {k: v for k, v in robot.items() if k != "name"}
+
+    q0 = _parse_q0(data["q0"])
+    target_position, target_orientation = _parse_target(data["target"])
+    ds_type, ds_gain, ds_model = _parse_ds(data["ds"], path.parent if path else None)
+    controller = dict(_table(data.get("controller", {}), "controller"))
+    controller_params = None
+    if params_factory is not None:
+        try:
+            controller_params = params_factory(**controller)
+        except InvalidInput as exc:
+            raise InvalidInput(f"controller.{exc.field}", exc.value, exc.allowed) from None
+        except TypeError as exc:
+            raise InvalidInput(
+                "controller", sorted(controller), f"known parameters ({exc})"
+            ) from None
+
+    obstacle_list = data.get("obstacles", [])
+    if not isinstance(obstacle_list, list):
+        raise InvalidInput("obstacles", obstacle_list, "an array of tables [[obstacles]]")
+    parsed = [_parse_obstacle(value, i) for i, value in enumerate(obstacle_list)]
+    return Scenario(
+        name=name,
+        path=path,
+        description=description,
+        robot_name=robot_name,
+        robot_options=robot_options,
+        q0=q0,
+        target_position=target_position,
+        target_orientation=target_orientation,
+        ds_type=ds_type,
+        ds_gain=ds_gain,
+        ds_model=ds_model,
+        obstacles=tuple(o for _, o in parsed),
+        obstacle_names=tuple(n for n, _ in parsed),
+        duration_s=duration,
+        control_rate_hz=control_rate,
+        physics_rate_hz=physics_rate,
+        simulator=simulator,
+        controller=controller,
+        controller_params=controller_params,
+    )
+
+
+def check_scenario(scenario: Scenario, robot) -> None:
+    """Check ``scenario`` against ``robot``: ``q0`` fits the joints and limits, and no
+    obstacle starts inside the robot (clearance at t = 0 < 0, measured with MuJoCo)."""
+    q0 = scenario.initial_configuration(robot)
+    if not scenario.obstacles:
+        return
+    from rwoa.sim.base import SimOptions
+    from rwoa.sim.kinematic import KinematicSimulator
+
+    simulator = KinematicSimulator(
+        robot, scenario.obstacles, SimOptions(physics_rate_hz=scenario.physics_rate_hz)
+    )
+    simulator.reset(q0)
+    clearance = simulator.clearance()
+    overall = np.minimum(clearance.ee, clearance.body)
+    for j, value in enumerate(overall):
+        if value < 0.0:
+            raise InvalidInput(
+                f"obstacles[{j}].motion",
+                f"clearance {value:.4f} m at t = 0",
+                "an obstacle that starts outside the robot (clearance >= 0)",
+            )
+
+
+# --- files -------------------------------------------------------------------------------
+
+
+def _scenario_dir():
+    return resources.files("rwoa").joinpath("scenarios")
+
+
+def list_scenarios() -> list[str]:
+    """Names of the scenarios shipped with rwoa (``rwoa/scenarios/*.toml``)."""
+    return sorted(
+        entry.name[: -len(".toml")]
+        for entry in _scenario_dir().iterdir()
+        if entry.name.endswith(".toml")
+    )
+
+
+def scenario_path(name: str) -> Path:
+    """Path of the shipped scenario ``name`` (e.g. "paper")."""
+    entry = _scenario_dir().joinpath(f"{name}.toml")
+    if not entry.is_file():
+        raise InvalidInput("scenario", name, f"one of {list_scenarios()} or a .toml file")
+    return Path(str(entry))
+
+
+def load_scenario(
+    source: str | Path,
+    robot=None,
+    *,
+    check: bool = True,
+    params_factory: Callable[..., Any] | None = None,
+) -> Scenario:
+    """Load and validate a scenario: a ``.toml`` path or a shipped name like "paper".
+
+    Args:
+        source: File path, or the name of a shipped scenario.
+        robot: Robot model to check against; ``None`` loads it with
+            ``rwoa.robot.load_robot`` when ``check`` is set.
+        check: Check ``q0`` and the obstacles' start against the robot.
+        params_factory: Called with the ``[controller]`` table as keyword arguments (e.g.
+            the controller's params dataclass); its InvalidInput errors are reported as
+            ``controller.<field>``.
+    """
+    path = Path(source)
+    if not path.is_file():
+        if path.suffix or len(path.parts) > 1:
+            raise InvalidInput("scenario", str(source), "an existing .toml file or a shipped name")
+        path = scenario_path(str(source))
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise InvalidInput("scenario", str(path), f"valid TOML ({exc})") from None
+    scenario = parse_scenario(data, path=path, params_factory=params_factory)
+    if check:
+        check_scenario(scenario, scenario.load_robot() if robot is None else robot)
+    return scenario
+
+
+__all__ = [
+    "Scenario",
+    "check_scenario",
+    "list_scenarios",
+    "load_scenario",
+    "parse_scenario",
+    "scenario_path",
+]

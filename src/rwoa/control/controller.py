@@ -61,7 +61,7 @@ class StepInfo(NamedTuple):
     task_velocity: np.ndarray  # (6,) x_dot of Eq 28 [m/s, rad/s]
     safety_velocity: np.ndarray  # (3,) x_dot_b of Eq 25 [m/s]
     ee: Any  # EE-portion critical point (rwoa.robot CriticalPoint) or None
-    velocity_scale: float  # uniform factor applied for velocity limits
+    velocity_scale: float  # factor applied to the command (its task part in priority mode)
     saturated: np.ndarray  # (n,) bool: joints saturated at a position bound
     body: Any  # body critical point used by the null-space term, or None
     delta_h: float  # Eq 24
@@ -198,50 +198,74 @@ class WholeBodyController:
                 obstacle = obstacles[body.obstacle_index]
                 approach = float(body.normal @ obstacle.point_velocity(body.point_on_obstacle))
                 v0 += max(approach, 0.0)
+            v0 = min(v0, p.max_critical_speed)
 
-        dq, damping = self._solve(state.ee_jacobian, x_dot, body, v0, blend, None)
+        task, null, damping = self._solve(state.ee_jacobian, x_dot, body, v0, blend, None)
         saturated = np.zeros(robot.dof, dtype=bool)
         if p.joint_position_limits:
-            dq, saturated = self._saturate(q, dq, state.ee_jacobian, x_dot, body, v0, blend, dt)
-        dq, scale = self._scale(dq)
+            task, null, saturated = self._saturate(
+                q, task, null, state.ee_jacobian, x_dot, body, v0, blend, dt
+            )
+        dq, scale = self._scale(task, null)
         return dq, saturated, scale, (body, blend, dv, v0, damping)
 
-    def _scale(self, dq):
-        """Uniform scaling for the joint velocity limits."""
+    def _scale(self, task, null=None):
+        """Joint velocity limits: ``uniform`` scales the whole command by one factor;
+        ``priority`` scales the task part to fit, then adds the largest fraction of the
+        null-space part that still fits. Returns ``(dq, task scale)``."""
+        dq = task if null is None else task + null
         if not self.params.joint_velocity_limits:
             return dq, 1.0
-        scale = velocity_scale(dq, self.robot.dq_max)
-        return dq * scale, scale
+        dq_max = self.robot.dq_max
+        if null is None or self.params.limit_mode == "uniform":
+            scale = velocity_scale(dq, dq_max)
+            return dq * scale, scale
+        scale = velocity_scale(task, dq_max)
+        task = task * scale
+        room_up = (dq_max - task) / np.where(null > 1e-12, null, np.inf)
+        room_down = (-dq_max - task) / np.where(null < -1e-12, null, -np.inf)
+        fraction = float(np.clip(min(room_up.min(), room_down.min(), 1.0), 0.0, 1.0))
+        return task + fraction * null, scale
 
     # ------------------------------------------------------------------------------------
     def _solve(self, jacobian, x_dot, body, v0, blend, free):
-        """Eq 23 over the joints in ``free`` (bool mask) or all joints (None)."""
+        """Eq 23 over the joints in ``free`` (bool mask) or all joints (None).
+
+        Returns the task part ``J^# x_dot``, the homogeneous (null-space) part and the
+        damping used in ``J^#``.
+        """
         p = self.params
         if free is not None:
             jacobian = jacobian[:, free]
         inverse = damped_pinv(jacobian, p.damping, p.singular_threshold)
-        dq = inverse.pinv @ x_dot
-        if body is not None and blend > 0:
-            point_jacobian = body.jacobian if free is None else body.jacobian[:, free]
-            dq = dq + nullspace_avoidance(
-                inverse.pinv,
-                jacobian,
-                dq,
-                point_jacobian,
-                body.normal,
-                v0,
-                blend,
-                p.nullspace_damping,
-            )
-        return dq, inverse.damping
+        task = inverse.pinv @ x_dot
+        if body is None or blend <= 0:
+            return task, np.zeros_like(task), inverse.damping
+        point_jacobian = body.jacobian if free is None else body.jacobian[:, free]
+        null = nullspace_avoidance(
+            inverse.pinv,
+            jacobian,
+            task,
+            point_jacobian,
+            body.normal,
+            v0,
+            blend,
+            p.nullspace_damping,
+        )
+        return task, null, inverse.damping
 
-    def _saturate(self, q, dq, jacobian, x_dot, body, v0, blend, dt):
-        """Saturate joints that would cross a position bound and re-solve with the rest."""
+    def _saturate(self, q, task, null, jacobian, x_dot, body, v0, blend, dt):
+        """Saturate joints that would cross a position bound and re-solve with the rest.
+
+        Returns the task and null-space parts (saturated joints carry their bound in the
+        task part) and the mask of saturated joints.
+        """
         robot, p = self.robot, self.params
         lo, hi = position_bounds(q, robot.q_lower, robot.q_upper, p.position_limit_buffer, dt)
         saturated = np.zeros(robot.dof, dtype=bool)
         fixed = np.zeros(robot.dof)
         for _ in range(robot.dof):
+            dq = task + null
             violating = (dq < lo) | (dq > hi)
             if not violating.any():
                 break
@@ -249,17 +273,20 @@ class WholeBodyController:
             fixed[newly] = np.clip(dq[newly], lo[newly], hi[newly])
             saturated |= violating
             free = ~saturated
+            task, null = fixed.copy(), np.zeros(robot.dof)
             if not free.any():
-                dq = fixed.copy()
                 break
             residual = x_dot - jacobian[:, saturated] @ fixed[saturated]
             v0_free = v0
             if body is not None:
                 v0_free = v0 - float(body.normal @ (body.jacobian[:, saturated] @ fixed[saturated]))
-            dq_free, _ = self._solve(jacobian, residual, body, v0_free, blend, free)
-            dq = fixed.copy()
-            dq[free] = dq_free
-        return np.clip(dq, lo, hi), saturated
+            task_free, null_free, _ = self._solve(jacobian, residual, body, v0_free, blend, free)
+            task[free], null[free] = task_free, null_free
+        # Scaling toward zero keeps every joint inside [lo, hi] (both contain 0).
+        dq = task + null
+        if ((dq < lo) | (dq > hi)).any():
+            task, null = np.clip(dq, lo, hi), np.zeros(robot.dof)
+        return task, null, saturated
 
 
 def make_controller(

@@ -28,6 +28,9 @@ class ControllerParams:
     """Add the obstacle's approach speed along n0 to v_0 (beyond the paper: Eq 22 is
     written for static obstacles; with it, delta_v = 0 keeps the critical point's distance
     constant relative to a moving obstacle instead of the world)."""
+    max_critical_speed: float = 1.0
+    """Cap on v_0 [m/s] (Eq 22 grows as d0 -> 0; a 1-D null space cannot move a point
+    arbitrarily fast)."""
     safety_velocity: float = 0.4
     """v_b [m/s], Eq 25: nominal safety speed of the EE away from the obstacle."""
     safety_distance: float = 0.03
@@ -58,13 +61,19 @@ class ControllerParams:
     joint_position_limits: bool = True
     """Saturate joints that would cross a position limit within one step and re-solve
     the task with the others (see rwoa.control.limits)."""
+    limit_mode: str = "uniform"
+    """How velocity limits are met: ``"uniform"`` scales the whole command by one factor
+    (keeps its direction); ``"priority"`` scales the EE-task part to fit and then adds
+    the largest fraction of the null-space avoidance term that still fits."""
     position_limit_buffer: float = 0.02
     """[rad]: joints are kept this far inside their URDF limits."""
 
     def __post_init__(self) -> None:
+        if self.limit_mode not in ("uniform", "priority"):
+            raise InvalidInput("limit_mode", self.limit_mode, "'uniform' or 'priority'")
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, bool):
+            if isinstance(value, bool | str):
                 continue
             if not isinstance(value, int | float) or value != value or value < 0:
                 raise InvalidInput(f.name, value, "a finite number >= 0")

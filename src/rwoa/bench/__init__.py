@@ -1,0 +1,1 @@
+"""Benchmarks users can run: controller latency and a randomized scenario suite."""

@@ -259,7 +259,7 @@ class Waypoints:
         object.__setattr__(self, "orientation", as_rotation_matrix(self.orientation))
 
     def state(self, t: float) -> MotionState:
-        if t <= self.times[0]:
+        if t < self.times[0]:
             return MotionState(self.positions[0], self.orientation, _ZERO3, _ZERO3)
         if t >= self.times[-1]:
             return MotionState(self.positions[-1], self.orientation, _ZERO3, _ZERO3)

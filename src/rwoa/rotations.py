@@ -89,17 +89,19 @@ def exp_so3(rotation_vector: np.ndarray) -> np.ndarray:
 def log_so3(rotation: np.ndarray) -> np.ndarray:
     """Rotation matrix -> axis-angle vector [rad] with angle in [0, pi]."""
     m = np.asarray(rotation, dtype=float)
-    cos_angle = np.clip((np.trace(m) - 1.0) / 2.0, -1.0, 1.0)
-    angle = float(np.arccos(cos_angle))
-    vee = np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])
+    vee = np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])  # 2 sin(a) axis
+    cos_angle = (np.trace(m) - 1.0) / 2.0
+    # atan2 keeps full precision near 0 and pi, where arccos of the trace loses half the digits
+    angle = float(np.arctan2(0.5 * np.linalg.norm(vee), cos_angle))
     if angle < 1e-6:
         return 0.5 * vee
-    if np.pi - angle < 1e-4:
-        # Near pi the antisymmetric part vanishes: take the axis from the symmetric part.
-        sym = (m + np.eye(3)) / 2.0
+    if np.pi - angle < 1e-2:
+        # Near pi the antisymmetric part vanishes: take the axis from the symmetric part,
+        # (R + R^T) / 2 - cos(a) I = (1 - cos(a)) axis axis^T.
+        sym = 0.5 * (m + m.T) - cos_angle * np.eye(3)
         axis = sym[:, int(np.argmax(np.diag(sym)))]
         axis = axis / np.linalg.norm(axis)
         if vee @ axis < 0:
             axis = -axis
         return angle * axis
-    return (angle / (2.0 * np.sin(angle))) * vee
+    return (angle / np.linalg.norm(vee)) * vee

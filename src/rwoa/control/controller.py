@@ -195,9 +195,7 @@ class WholeBodyController:
             dv = delta_v(body.distance, p.critical_distance, p.max_delta_v)
             v0 = dv * p.nominal_velocity
             if p.track_obstacle_velocity and blend > 0:
-                obstacle = obstacles[body.obstacle_index]
-                approach = float(body.normal @ obstacle.point_velocity(body.point_on_obstacle))
-                v0 += max(approach, 0.0)
+                v0 += max(_approach_speed(obstacles[body.obstacle_index], body), 0.0)
             v0 = min(v0, p.max_critical_speed)
 
         task, null, damping = self._solve(state.ee_jacobian, x_dot, body, v0, blend, None)
@@ -287,6 +285,19 @@ class WholeBodyController:
         if ((dq < lo) | (dq > hi)).any():
             task, null = np.clip(dq, lo, hi), np.zeros(robot.dof)
         return task, null, saturated
+
+
+def _approach_speed(obstacle: Obstacle, point) -> float:
+    """Speed [m/s] of the obstacle's material point at the witness point toward the robot
+    along n0: ``n0 . (v + w x (p - c))``."""
+    w, r = obstacle.angular_velocity, point.point_on_obstacle - obstacle.center
+    v = obstacle.linear_velocity
+    n = point.normal
+    return float(
+        n[0] * (v[0] + w[1] * r[2] - w[2] * r[1])
+        + n[1] * (v[1] + w[2] * r[0] - w[0] * r[2])
+        + n[2] * (v[2] + w[0] * r[1] - w[1] * r[0])
+    )
 
 
 def make_controller(

@@ -57,25 +57,32 @@ def configurations(robot, count: int = 100, amplitude: float = 0.05) -> list[np.
     return [robot.q_default + amplitude * np.sin(p * offsets) for p in phase]
 
 
-def _time(call, qs, calls: int, warmup: int) -> np.ndarray:
+def _time(call, qs, calls: int, warmup: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per-call wall-clock and thread CPU times [us]. On a shared machine the wall-clock
+    tail includes preemptions (one scheduler tick is about 4 ms); CPU time does not."""
     for i in range(warmup):
         call(qs[i % len(qs)])
-    samples = np.empty(calls)
-    clock = time.perf_counter_ns
+    wall = np.empty(calls)
+    cpu = np.empty(calls)
+    clock, thread_clock = time.perf_counter_ns, time.thread_time_ns
     for i in range(calls):
         q = qs[i % len(qs)]
-        start = clock()
+        start, start_cpu = clock(), thread_clock()
         call(q)
-        samples[i] = clock() - start
-    return samples / 1000.0  # [us]
+        cpu[i] = thread_clock() - start_cpu
+        wall[i] = clock() - start
+    return wall / 1000.0, cpu / 1000.0
 
 
-def _summary(samples: np.ndarray) -> dict:
+def _summary(samples: tuple[np.ndarray, np.ndarray]) -> dict:
+    wall, cpu = samples
     return {
-        "median_us": float(np.median(samples)),
-        "p99_us": float(np.percentile(samples, 99)),
-        "mean_us": float(samples.mean()),
-        "min_us": float(samples.min()),
+        "median_us": float(np.median(wall)),
+        "p99_us": float(np.percentile(wall, 99)),
+        "mean_us": float(wall.mean()),
+        "min_us": float(wall.min()),
+        "cpu_median_us": float(np.median(cpu)),
+        "cpu_p99_us": float(np.percentile(cpu, 99)),
     }
 
 
@@ -148,7 +155,10 @@ def main(argv: list[str] | None = None) -> int:
         f"{report['near_pairs']} shape pairs within {report['influence_distance_m']} m"
     )
     for case, values in report["results"].items():
-        print(f"  {case:24s} median {values['median_us']:7.1f} us   p99 {values['p99_us']:7.1f} us")
+        print(
+            f"  {case:24s} median {values['median_us']:7.1f} us   p99 {values['p99_us']:7.1f} us"
+            f"   (CPU time: median {values['cpu_median_us']:7.1f}  p99 {values['cpu_p99_us']:7.1f})"
+        )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(report, f, indent=2)

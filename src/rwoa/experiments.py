@@ -20,6 +20,11 @@ from rwoa.errors import InvalidInput
 from rwoa.obstacles import MovingObstacle
 
 
+def _as_scenario(source: Any, robot=None) -> Any:
+    """A loaded Scenario, from itself, a path or a shipped name."""
+    return source if hasattr(source, "episode_setup") else load(source, robot)
+
+
 class RunResult(NamedTuple):
     """One method on one scenario."""
 
@@ -58,8 +63,7 @@ def run_scenario(
     """
     from rwoa.sim import compute_metrics, run_episode, save_trajectory, write_metrics
 
-    if not hasattr(scenario, "episode_setup"):
-        scenario = load(scenario, robot)
+    scenario = _as_scenario(scenario, robot)
     robot = scenario.load_robot() if robot is None else robot
     params = scenario_params(scenario)
     setup = scenario.episode_setup(robot)
@@ -115,18 +119,18 @@ def run_paper(
 ) -> dict[str, Any]:
     """Section VI: run the three methods, write ``summary.json``, each run's files under
     ``<out>/<method>/`` and a side-by-side figure. Returns the summary."""
-    scenario = scenario if hasattr(scenario, "episode_setup") else load(scenario)
-    robot = scenario.load_robot()
+    loaded = _as_scenario(scenario)
+    robot = loaded.load_robot()
     results = {}
     for method in methods:
         method_dir = None if out_dir is None else Path(out_dir) / method
         results[method] = run_scenario(
-            scenario, method, simulator, robot=robot, out_dir=method_dir, progress=progress
+            loaded, method, simulator, robot=robot, out_dir=method_dir, progress=progress
         )
     metrics = {name: result.metrics for name, result in results.items()}
     summary = {
-        "scenario": scenario.name,
-        "simulator": simulator or scenario.simulator,
+        "scenario": loaded.name,
+        "simulator": simulator or loaded.simulator,
         "methods": metrics,
         "outcome": paper_outcome(metrics),
     }
@@ -136,7 +140,7 @@ def run_paper(
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
-        params = scenario_params(scenario)
+        params = scenario_params(loaded)
         plot_comparison(
             {name: result.episode for name, result in results.items()},
             out / "comparison.png",
@@ -181,9 +185,9 @@ def sweep_paper(
     """Shift each obstacle's start by offsets in ``[-offset_m, offset_m]`` per axis
     (a grid of ``samples`` values along each obstacle's x, y, z; or ``samples`` random
     draws when ``seed`` is given) and report how often the paper's outcome holds."""
-    scenario = scenario if hasattr(scenario, "episode_setup") else load(scenario)
-    robot = scenario.load_robot()
-    count = len(scenario.obstacles)
+    loaded = _as_scenario(scenario)
+    robot = loaded.load_robot()
+    count = len(loaded.obstacles)
     if seed is None:
         values = np.linspace(-offset_m, offset_m, samples)
         cases = []
@@ -196,16 +200,16 @@ def sweep_paper(
     else:
         rng = np.random.default_rng(seed)
         cases = [rng.uniform(-offset_m, offset_m, (count, 3)) for _ in range(samples)]
-    rows = []
+    rows: list[dict[str, Any]] = []
+    held = 0
     for offsets in cases:
-        shifted = shift_obstacles(scenario, offsets)
+        shifted = shift_obstacles(loaded, offsets)
         metrics = {
             method: run_scenario(shifted, method, simulator, robot=robot, progress=progress).metrics
             for method in METHODS
         }
         outcome = paper_outcome(metrics)
-        rows.append(
-            {"offsets_m": offsets.tolist(), "outcome": outcome, "holds": all(outcome.values())}
-        )
-    held = sum(row["holds"] for row in rows)
+        holds = all(outcome.values())
+        held += holds
+        rows.append({"offsets_m": offsets.tolist(), "outcome": outcome, "holds": holds})
     return {"cases": len(rows), "held": held, "fraction": held / len(rows), "rows": rows}

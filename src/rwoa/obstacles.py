@@ -7,18 +7,27 @@ distance function of Eq 5 is evaluated in the obstacle's own frame,
 
 so ``Gamma = 1`` on the (margin-scaled) surface, ``> 1`` outside and ``< 1`` inside
 (Eq 4). Points are ``(..., 3)`` arrays, batch axes first.
+
+Each snapshot also carries its parameters as one flat row, ``Obstacle.kernel_row``, built
+once with the snapshot, so that the modulation (:mod:`rwoa.modulation`) packs N
+snapshots with one array call. Its layout is that of :mod:`rwoa._kernels`: center (3),
+rotation row-major (9), linear velocity (3), angular velocity (3), margin-scaled axes
+(3), powers (3), reactivity, smoothing. A snapshot's arrays are not to be modified in
+place (the row would not follow).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import NamedTuple, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
 from rwoa._validate import finite_array, points, positive_scalar
 from rwoa.errors import InvalidInput
 from rwoa.rotations import as_rotation_matrix, exp_so3, matrix_to_quat_wxyz
+
+_POSE_SIZE = 18  # kernel_row[:18] is the pose and velocity, kernel_row[18:] the shape
 
 
 def _vector3(field_name: str, value) -> np.ndarray:
@@ -49,6 +58,9 @@ class Obstacle:
         margin: Safety margin ``eta >= 1`` (Eq 8), a scalar or per obstacle axis (3,).
         reactivity: ``sigma > 0`` (Eq 8).
         smoothing: ``rho > 0`` (Eq 11).
+        rotation: ``R`` (world <- obstacle) of ``orientation``, (3, 3); derived.
+        kernel_row: All of the above as one read-only float64 row (26,) in the layout of
+            :mod:`rwoa._kernels` (module docstring); derived.
     """
 
     center: np.ndarray
@@ -61,6 +73,7 @@ class Obstacle:
     reactivity: float = 1.0
     smoothing: float = 1.0
     rotation: np.ndarray = field(init=False, repr=False, compare=False)
+    kernel_row: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -86,6 +99,31 @@ class Obstacle:
         set_(self, "margin", margin)
         set_(self, "reactivity", positive_scalar("reactivity", self.reactivity))
         set_(self, "smoothing", positive_scalar("smoothing", self.smoothing))
+        row = np.concatenate(
+            (
+                self.center,
+                rotation,
+                self.linear_velocity,
+                self.angular_velocity,
+                axes * margin,
+                self.powers,
+                (self.reactivity, self.smoothing),
+            ),
+            axis=None,
+        )
+        row.flags.writeable = False
+        set_(self, "kernel_row", row)
+
+    if not TYPE_CHECKING:  # hidden from type checkers, which would accept any attribute
+
+        def __getattr__(self, name: str):
+            # Called only for a missing attribute: the orientation of a with_pose
+            # snapshot, converted from its rotation matrix when first read.
+            if name == "orientation" and "rotation" in self.__dict__:
+                orientation = matrix_to_quat_wxyz(self.__dict__["rotation"])
+                object.__setattr__(self, "orientation", orientation)
+                return orientation
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     # --- Eq 5 -----------------------------------------------------------------------
     def to_local(self, x: np.ndarray) -> np.ndarray:
@@ -143,15 +181,30 @@ class Obstacle:
         angular_velocity: np.ndarray,
     ) -> Obstacle:
         """A copy at a new pose and velocity. Inputs are trusted (used by motion models
-        in hot loops): ``rotation`` must be a proper rotation matrix."""
+        in hot loops): ``rotation`` must be a proper rotation matrix. Its ``orientation``
+        is converted from ``rotation`` only when first read."""
+        center = np.asarray(center, dtype=float)
+        rotation = np.asarray(rotation, dtype=float)
+        linear_velocity = np.asarray(linear_velocity, dtype=float)
+        angular_velocity = np.asarray(angular_velocity, dtype=float)
+        row = np.concatenate(
+            (center, rotation, linear_velocity, angular_velocity, self.kernel_row[_POSE_SIZE:]),
+            axis=None,
+        )
+        row.flags.writeable = False
         new = object.__new__(Obstacle)
-        for name in ("axes", "powers", "margin", "reactivity", "smoothing"):
-            object.__setattr__(new, name, getattr(self, name))
-        object.__setattr__(new, "center", np.asarray(center, dtype=float))
-        object.__setattr__(new, "rotation", np.asarray(rotation, dtype=float))
-        object.__setattr__(new, "orientation", matrix_to_quat_wxyz(rotation))
-        object.__setattr__(new, "linear_velocity", np.asarray(linear_velocity, dtype=float))
-        object.__setattr__(new, "angular_velocity", np.asarray(angular_velocity, dtype=float))
+        new.__dict__.update(
+            center=center,
+            axes=self.axes,
+            powers=self.powers,
+            rotation=rotation,
+            linear_velocity=linear_velocity,
+            angular_velocity=angular_velocity,
+            margin=self.margin,
+            reactivity=self.reactivity,
+            smoothing=self.smoothing,
+            kernel_row=row,
+        )
         return new
 
 
@@ -200,6 +253,7 @@ class ConstantVelocity:
     velocity: np.ndarray
     angular_velocity: np.ndarray = (0.0, 0.0, 0.0)  # type: ignore[assignment]
     orientation: np.ndarray = (1.0, 0.0, 0.0, 0.0)  # type: ignore[assignment]
+    _spinning: bool = field(init=False, repr=False, compare=False)  # derived: w != 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _vector3("start", self.start))
@@ -208,9 +262,12 @@ class ConstantVelocity:
             self, "angular_velocity", _vector3("angular_velocity", self.angular_velocity)
         )
         object.__setattr__(self, "orientation", as_rotation_matrix(self.orientation))
+        object.__setattr__(self, "_spinning", bool(np.any(self.angular_velocity)))
 
     def state(self, t: float) -> MotionState:
-        rotation = exp_so3(self.angular_velocity * t) @ self.orientation
+        rotation = self.orientation
+        if self._spinning:
+            rotation = exp_so3(self.angular_velocity * t) @ rotation
         return MotionState(
             self.start + self.velocity * t, rotation, self.velocity, self.angular_velocity
         )
@@ -223,6 +280,7 @@ class ConstantAngularVelocity:
     center: np.ndarray
     angular_velocity: np.ndarray
     orientation: np.ndarray = (1.0, 0.0, 0.0, 0.0)  # type: ignore[assignment]
+    _spinning: bool = field(init=False, repr=False, compare=False)  # derived: w != 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "center", _vector3("center", self.center))
@@ -230,9 +288,12 @@ class ConstantAngularVelocity:
             self, "angular_velocity", _vector3("angular_velocity", self.angular_velocity)
         )
         object.__setattr__(self, "orientation", as_rotation_matrix(self.orientation))
+        object.__setattr__(self, "_spinning", bool(np.any(self.angular_velocity)))
 
     def state(self, t: float) -> MotionState:
-        rotation = exp_so3(self.angular_velocity * t) @ self.orientation
+        rotation = self.orientation
+        if self._spinning:
+            rotation = exp_so3(self.angular_velocity * t) @ rotation
         return MotionState(self.center, rotation, _ZERO3, self.angular_velocity)
 
 

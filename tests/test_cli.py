@@ -1,0 +1,126 @@
+"""CLI smoke tests: help, listings, one short run, user mistakes as one-line errors."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rwoa.cli import main
+
+SHORT_SCENARIO = """
+name = "short"
+duration_s = 0.5
+control_rate_hz = 100.0
+physics_rate_hz = 500.0
+q0 = [0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785]
+
+[robot]
+name = "panda"
+
+[target]
+position = [0.48, 0.1, 0.38]
+orientation = "initial"
+
+[ds]
+type = "linear"
+gain = 1.5
+
+[[obstacles]]
+name = "ball"
+axes = [0.05, 0.05, 0.05]
+margin = 1.5
+[obstacles.motion]
+type = "constant_velocity"
+start = [0.8, 0.05, 0.4]
+velocity = [-0.5, 0.0, 0.0]
+"""
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "rwoa.cli", *args], capture_output=True, text=True, timeout=300
+    )
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        [],
+        ["robots"],
+        ["scenarios"],
+        ["run"],
+        ["paper"],
+        ["bench"],
+        ["bench", "latency"],
+        ["bench", "suite"],
+        ["learn-ds"],
+    ],
+)
+def test_every_subcommand_has_help(args, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main([*args, "--help"])
+    assert exit_info.value.code == 0
+    out = capsys.readouterr().out
+    assert "usage: rwoa" in out and len(out.splitlines()) > 3
+
+
+def test_robots_and_scenarios_listings(capsys):
+    assert main(["robots"]) == 0
+    out = capsys.readouterr().out
+    assert "panda" in out and "talos_left_arm" in out
+    assert main(["scenarios"]) == 0
+    out = capsys.readouterr().out
+    for name in (
+        "paper",
+        "paper_talos",
+        "static_ee_path",
+        "elbow_sweep",
+        "two_sides",
+        "rotating_bar",
+    ):
+        assert name in out
+
+
+def test_run_writes_metrics_trajectory_and_plots(tmp_path, capsys):
+    scenario = tmp_path / "short.toml"
+    scenario.write_text(SHORT_SCENARIO)
+    out = tmp_path / "out"
+    code = main(
+        [
+            "run",
+            str(scenario),
+            "--method",
+            "rwoa",
+            "--sim",
+            "kinematic",
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["method"] == "rwoa" and metrics["scenario"] == "short"
+    assert metrics["duration_s"] == pytest.approx(0.5)
+    with np.load(out / "trajectory.npz") as data:
+        assert data["q"].shape[1] == 7 and data["obstacle_center"].shape[1:] == (1, 3)
+    assert (out / "episode.png").stat().st_size > 10_000
+    assert "rwoa" in capsys.readouterr().out
+
+
+def test_user_mistakes_are_one_line_errors(tmp_path):
+    result = run_cli("run", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "o"))
+    assert result.returncode == 2
+    assert result.stderr.strip().startswith("rwoa: error:")
+    assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text(SHORT_SCENARIO.replace("gain = 1.5", "gain = 1.5\ncolour = 'red'"))
+    result = run_cli("run", str(bad), "--out", str(tmp_path / "o"), "--sim", "kinematic")
+    assert result.returncode == 2 and "colour" in result.stderr
+    assert "Traceback" not in result.stderr
+
+    result = run_cli("bench", "suite", "--methods", "rwoa,teleport", "--out", str(tmp_path))
+    assert result.returncode == 2 and "teleport" in result.stderr

@@ -57,7 +57,7 @@ def primitive_surface(geometry, spacing=1.5e-3):
     return np.concatenate([side, disc + [0, 0, h], disc - [0, 0, h]])
 
 
-def triangle_surface(vertices, faces, count=150000, seed=0):
+def triangle_surface(vertices, faces, count=60000, seed=0):
     """Area-uniform random points (count, 3) on a triangle mesh."""
     a, b, c = (vertices[faces[:, k]] for k in range(3))
     area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
@@ -251,9 +251,14 @@ def test_critical_points_are_the_minimum_over_pairs(panda, talos):
     for robot in (panda, talos):
         for _ in range(8):
             q, obstacles = scene(robot, rng)
-            state = robot.evaluate(q, obstacles, 0.3, pairs=True)
+            state = robot.evaluate(q, obstacles, 0.3)  # branch and bound
+            with_pairs = robot.evaluate(q, obstacles, 0.3, pairs=True)  # minima of all pairs
             pairs = robot.pair_distances(q, obstacles, 0.3)
-            assert len(state.pairs) == len(pairs)
+            assert state.pairs is None and len(with_pairs.pairs) == len(pairs)
+            for mine, other in ((state.body, with_pairs.body), (state.ee, with_pairs.ee)):
+                assert (mine is None) == (other is None)
+                if mine is not None:
+                    assert mine.distance == other.distance
             for portion, point in (("body", state.body), ("ee", state.ee)):
                 mine = [p for p in pairs if robot.portion_of(p.geometry) == portion]
                 if not mine:

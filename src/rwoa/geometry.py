@@ -63,8 +63,8 @@ def _cube_sphere(resolution: int) -> np.ndarray:
     Shared edge and corner points are removed.
     """
     t = np.tan(np.linspace(-np.pi / 4, np.pi / 4, resolution + 1))
-    u, v = np.meshgrid(t, t, indexing="ij")
-    u, v = u.ravel(), v.ravel()
+    grid_u, grid_v = np.meshgrid(t, t, indexing="ij")
+    u, v = grid_u.ravel(), grid_v.ravel()
     one = np.ones_like(u)
     faces = []
     for axis in range(3):

@@ -156,14 +156,16 @@ def _as_convex(geometry: coal.CollisionGeometry) -> coal.CollisionGeometry | Non
     return None
 
 
-def _merge_capsules(objects: list[pin.GeometryObject]) -> list[tuple[list[int], object]]:
+def _merge_capsules(
+    objects: list[pin.GeometryObject],
+) -> list[tuple[list[int], coal.Capsule | None]]:
     """Groups of geometry indices: a cylinder with equal end spheres becomes a Capsule.
 
     Returns ``[(indices, geometry), ...]`` where ``geometry`` is a ``coal.Capsule`` for a
     merged triple and ``None`` for a shape kept as it is.
     """
     used: set[int] = set()
-    merged: list[tuple[list[int], object]] = []
+    merged: list[tuple[list[int], coal.Capsule | None]] = []
     for i, cylinder in enumerate(objects):
         if not isinstance(cylinder.geometry, coal.Cylinder) or i in used:
             continue
@@ -588,7 +590,7 @@ class DistanceEngine:
         count = len(obstacles)
         if broad_phase:
             keyed = self._keyed(obstacles)
-            near = [set() for _ in range(count)]  # groups near each obstacle
+            near: list[set[int]] = [set() for _ in range(count)]  # groups near each obstacle
             for index, bound in enumerate(self._bounds(data, obstacles, keyed)):
                 if bound <= influence_distance:
                     near[index % count].add(index // count)

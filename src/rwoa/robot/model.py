@@ -109,6 +109,8 @@ class RobotModel:
         ee_links, body_links: Links of the EE and body portions that carry geometry.
         geometry_names: Every collision geometry of the reduced model (Pinocchio names).
         ee_geometries, body_geometries: Pinocchio names of each portion's geometries.
+        collision_shapes: Names of the shapes the distance queries use (merged capsules
+            join their Pinocchio names with ``+``; results name these).
         pinocchio_model: The reduced ``pin.Model`` (with the EE and bound frames added).
         collision_model: The reduced collision ``pin.GeometryModel`` as loaded.
     """
@@ -423,22 +425,25 @@ class RobotModel:
         if obstacles:
             engine = self._distances
             engine.update_placements(data)
-            body, ee = engine.closest(data, obstacles, influence_distance)
-            if pairs:
+            if pairs:  # every near pair; the critical points are their minima
                 near = tuple(
                     self._with_jacobian(p)
                     for p in engine.pairs(data, obstacles, influence_distance)
                 )
+                for point in near:
+                    if self.portion_of(point.geometry) == EE:
+                        ee = point if ee is None or point.distance < ee.distance else ee
+                    elif body is None or point.distance < body.distance:
+                        body = point
+            else:
+                closest_body, closest_ee = engine.closest(data, obstacles, influence_distance)
+                if closest_body is not None:
+                    body = self._with_jacobian(closest_body)
+                if closest_ee is not None:
+                    ee = self._with_jacobian(closest_ee)
         elif pairs:
             near = ()
-        return KinematicState(
-            ee_position,
-            ee_rotation,
-            ee_jacobian,
-            None if body is None else self._with_jacobian(body),
-            None if ee is None else self._with_jacobian(ee),
-            near,
-        )
+        return KinematicState(ee_position, ee_rotation, ee_jacobian, body, ee, near)
 
     def pair_distances(
         self,
@@ -546,8 +551,11 @@ def _urdf_tree(urdf_path: str) -> tuple[dict[str, str], dict[str, str]]:
         child = joint.find("child")
         if parent is None or child is None:
             continue
-        parent_of[child.get("link")] = parent.get("link")
-        child_of_joint[joint.get("name")] = child.get("link")
+        parent_link, child_link = parent.get("link"), child.get("link")
+        if parent_link is None or child_link is None:
+            continue
+        parent_of[child_link] = parent_link
+        child_of_joint[joint.get("name", "")] = child_link
     return parent_of, child_of_joint
 
 

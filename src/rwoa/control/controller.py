@@ -220,9 +220,11 @@ class WholeBodyController:
             return dq * scale, scale
         scale = velocity_scale(task, dq_max)
         task = task * scale
-        room_up = (dq_max - task) / np.where(null > 1e-12, null, np.inf)
-        room_down = (-dq_max - task) / np.where(null < -1e-12, null, -np.inf)
-        fraction = float(np.clip(min(room_up.min(), room_down.min(), 1.0), 0.0, 1.0))
+        up, down = null > 1e-12, null < -1e-12
+        room = np.full(null.shape, np.inf)  # largest fraction each joint allows
+        room[up] = (dq_max[up] - task[up]) / null[up]
+        room[down] = (-dq_max[down] - task[down]) / null[down]
+        fraction = float(np.clip(room.min(initial=1.0), 0.0, 1.0))
         return task + fraction * null, scale
 
     # ------------------------------------------------------------------------------------

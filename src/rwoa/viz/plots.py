@@ -40,6 +40,12 @@ def plot_clearance(
         label = labels[j] if labels is not None else f"obstacle {j + 1}"
         ax.plot(t, np.where(np.isfinite(clearance[:, j]), clearance[:, j], np.nan), label=label)
     _mark_distances(ax, d_m, d_i)
+    # Far-away clearances would flatten the interesting part: show up to ~2 d_i.
+    finite = clearance[np.isfinite(clearance)]
+    if finite.size:
+        top = max(2.0 * (d_i or 0.25), 0.3)
+        bottom = min(float(finite.min()), 0.0)
+        ax.set_ylim(bottom - 0.1 * (top - bottom), top)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("clearance [m]")
     ax.legend(loc="best", fontsize="small")
@@ -159,7 +165,12 @@ def plot_comparison(
                 )
             ax.set_xlabel(f"{'xyz'[i]} [m]")
             ax.set_ylabel(f"{'xyz'[j]} [m]")
-            ax.set_aspect("equal", adjustable="datalim")
+            # The workspace around the EE path; obstacles far outside it are clipped.
+            lo = episode.ee_position[:, [i, j]].min(axis=0) - 0.6
+            hi = episode.ee_position[:, [i, j]].max(axis=0) + 0.6
+            ax.set_xlim(lo[0], hi[0])
+            ax.set_ylim(lo[1], hi[1])
+            ax.set_aspect("equal", adjustable="box")
             ax.legend(loc="best", fontsize="x-small")
     return _save(figure, path)
 

@@ -2,10 +2,16 @@
 
     python benchmarks/bench_modulation.py [--calls 5000] [--json OUT] [--compare BASE]
 
-Reports, after a warm-up, the median and p99 [us] of one ``modulated_velocity`` call for
-N = 1, 10, 100 moving, rotating obstacles (the obstacles packed once, as a controller does
-once per step; query points outside every margin, so the single-point path), the same for
-static obstacles, for a point inside a margin (the vectorized fallback), the cost of
+Reports, after a warm-up (which also compiles or loads the kernels), the median and p99
+[us] of one ``modulated_velocity`` call for N = 1, 10, 100 obstacles:
+
+* ``snapshots``: the control-loop case, a list of fresh ``rwoa.Obstacle`` snapshots
+  (``obstacles_at(moving, t)`` at another time for every call), packed by the call;
+* ``packed``: the same obstacles packed once by ``pack_obstacles``;
+* ``inside``: a point inside the first obstacle's margin, on snapshots;
+
+each for moving, rotating obstacles and for static ones (query points outside every
+margin). Then the cost of building the snapshots (``obstacles_at``) and of
 ``pack_obstacles``, and the throughput of ``modulated_velocity_batch`` [points/s].
 ``calibration_us`` is the cost of one tiny numpy multiply on the same machine, to compare
 runs across machines and loads.
@@ -20,40 +26,56 @@ import sys
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from rwoa.modulation import modulated_velocity, modulated_velocity_batch, pack_obstacles
-from rwoa.obstacles import Obstacle
+from rwoa.obstacles import (
+    ConstantVelocity,
+    MovingObstacle,
+    Obstacle,
+    Static,
+    obstacles_at,
+)
 
 OBSTACLE_COUNTS = (1, 10, 100)
+SNAPSHOT_TIMES = 64  # distinct snapshot lists per case
+DT = 0.001  # [s] between snapshot lists
 
 
-def make_obstacles(rng: np.random.Generator, count: int, moving: bool) -> list[Obstacle]:
-    """``count`` rotated superquadrics (p = 1 or 2 per axis) in a 4 m cube."""
+def make_moving_obstacles(
+    rng: np.random.Generator, count: int, moving: bool
+) -> list[MovingObstacle]:
+    """``count`` rotated superquadrics (p = 1 or 2 per axis) in a 4 m cube; moving ones
+    translate and spin at random constant twists."""
     obstacles = []
     for _ in range(count):
-        obstacles.append(
-            Obstacle(
-                center=rng.uniform(-2.0, 2.0, 3),
-                axes=rng.uniform(0.05, 0.15, 3),
-                powers=rng.integers(1, 3, 3),
-                orientation=rng.normal(size=4),
-                linear_velocity=rng.normal(size=3) if moving else (0.0, 0.0, 0.0),
-                angular_velocity=rng.normal(size=3) if moving else (0.0, 0.0, 0.0),
-                margin=1.2,
-            )
+        shape = Obstacle(
+            center=np.zeros(3),
+            axes=rng.uniform(0.05, 0.15, 3),
+            powers=rng.integers(1, 3, 3),
+            margin=1.2,
         )
+        start, orientation = rng.uniform(-2.0, 2.0, 3), rng.normal(size=4)
+        if moving:
+            motion = ConstantVelocity(
+                start=start,
+                velocity=rng.normal(size=3),
+                angular_velocity=rng.normal(size=3),
+                orientation=orientation,
+            )
+        else:
+            motion = Static(center=start, orientation=orientation)
+        obstacles.append(MovingObstacle(shape=shape, motion=motion))
     return obstacles
 
 
-def outside_points(rng: np.random.Generator, obstacles: list[Obstacle], count: int) -> np.ndarray:
-    """Random points in the cube outside every margin."""
-    found: list[np.ndarray] = []
-    while len(found) < count:
+def outside_point(rng: np.random.Generator, obstacles: list[Obstacle]) -> np.ndarray:
+    """A random point in the cube outside every margin."""
+    while True:
         x = rng.uniform(-2.5, 2.5, 3)
         if min(o.gamma(x) for o in obstacles) > 1.0:
-            found.append(x)
-    return np.array(found)
+            return x
 
 
 def time_calls(function, arguments: list[tuple], calls: int, warmup: int) -> np.ndarray:
@@ -92,33 +114,43 @@ def run(calls: int, warmup: int, points: int, batch_obstacles: int, seed: int) -
         "machine": {
             "python": platform.python_version(),
             "numpy": np.__version__,
+            "numba": numba.__version__,
             "processor": platform.processor() or platform.machine(),
             "calibration_us": calibration_us(),
         },
         "single": [],
+        "snapshot": [],
         "pack": [],
     }
+    few = max(calls // 5, 100)
     for count in OBSTACLE_COUNTS:
-        for case in ("moving", "static"):
-            obstacles = make_obstacles(rng, count, moving=case == "moving")
-            packed = pack_obstacles(obstacles)
-            queries = outside_points(rng, obstacles, 64)
-            arguments = [(x, attractor - x, packed) for x in queries]
-            times = time_calls(modulated_velocity, arguments, calls, warmup)
-            results["single"].append({"n_obstacles": count, "case": case, **summary(times)})
-            if case == "moving":
-                times = time_calls(
-                    pack_obstacles, [(obstacles,)], max(calls // 5, 100), warmup // 5
+        for motion in ("moving", "static"):
+            moving = make_moving_obstacles(rng, count, moving=motion == "moving")
+            snapshots = [obstacles_at(moving, k * DT) for k in range(SNAPSHOT_TIMES)]
+            queries = [outside_point(rng, obstacles) for obstacles in snapshots]
+            on_snapshots = [
+                (x, attractor - x, obstacles)
+                for x, obstacles in zip(queries, snapshots, strict=True)
+            ]
+            packed = pack_obstacles(snapshots[0])
+            prepacked = [(x, attractor - x, packed) for x in queries]
+            first = snapshots[0][0]
+            inside = [(first.center + 0.01 * first.scaled_axes(), -first.center, snapshots[0])]
+            for case, arguments, n_calls in (
+                ("snapshots", on_snapshots, calls),
+                ("packed", prepacked, calls),
+                ("inside", inside, few),
+            ):
+                times = time_calls(modulated_velocity, arguments, n_calls, warmup)
+                results["single"].append(
+                    {"n_obstacles": count, "case": f"{case} {motion}", **summary(times)}
                 )
+            times = time_calls(obstacles_at, [(moving, 0.5)], few, warmup // 5)
+            results["snapshot"].append({"n_obstacles": count, "case": motion, **summary(times)})
+            if motion == "moving":
+                times = time_calls(pack_obstacles, [(snapshots[0],)], few, warmup // 5)
                 results["pack"].append({"n_obstacles": count, **summary(times)})
-                # inside the first margin: the vectorized fallback
-                inside = [
-                    (o.center + 0.01 * o.scaled_axes(), -o.center, packed) for o in obstacles[:1]
-                ]
-                times = time_calls(modulated_velocity, inside, max(calls // 5, 100), warmup // 5)
-                results["single"].append({"n_obstacles": count, "case": "inside", **summary(times)})
-    obstacles = make_obstacles(rng, batch_obstacles, moving=True)
-    packed = pack_obstacles(obstacles)
+    packed = pack_obstacles(obstacles_at(make_moving_obstacles(rng, batch_obstacles, True), 0.0))
     x = rng.uniform(-2.5, 2.5, (points, 3))
     f = attractor - x
     modulated_velocity_batch(x, f, packed)  # warm-up
@@ -141,6 +173,7 @@ def print_results(results: dict, base: dict | None = None) -> None:
     machine = results["machine"]
     print(
         f"python {machine['python']}, numpy {machine['numpy']}, "
+        f"numba {machine.get('numba', '-')}, "
         f"calibration (10-element multiply) {machine['calibration_us']:.2f} us"
     )
     previous = {}
@@ -156,10 +189,12 @@ def print_results(results: dict, base: dict | None = None) -> None:
         if old is not None:
             line += f"   x{row['median_us'] / old['median_us']:.2f} vs base"
         print(line)
+    for row in results.get("snapshot", []):
+        name = f"obstacles_at {row['case']}"
+        print(f"{name:<24}{row['n_obstacles']:>5}{row['median_us']:>12.1f}{row['p99_us']:>10.1f}")
     for row in results["pack"]:
-        print(
-            f"{'pack_obstacles':<24}{row['n_obstacles']:>5}{row['median_us']:>12.1f}{row['p99_us']:>10.1f}"
-        )
+        name = "pack_obstacles"
+        print(f"{name:<24}{row['n_obstacles']:>5}{row['median_us']:>12.1f}{row['p99_us']:>10.1f}")
     batch = results["batch"]
     print(
         f"modulated_velocity_batch: {batch['points']} points, N = {batch['n_obstacles']}: "

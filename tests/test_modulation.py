@@ -1,14 +1,20 @@
-"""DS modulation around moving obstacles (paper Eq 3, 7-11; rwoa.modulation)."""
+"""DS modulation around moving obstacles (paper Eq 3, 7-11; rwoa.modulation, rwoa._kernels)."""
+
+import subprocess
+import sys
+import warnings
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from rwoa import _kernels
 from rwoa.errors import InvalidInput
 from rwoa.modulation import (
     DEFAULT_ESCAPE_SPEED,
     PackedObstacles,
+    _reference_velocities,
     combined_modulation_matrix,
     modulated_velocity,
     modulated_velocity_batch,
@@ -347,7 +353,7 @@ def test_far_from_all_obstacles_nothing_changes():
 @pytest.mark.filterwarnings("error")
 def test_extremely_far_points_stay_finite():
     box = Obstacle(center=np.zeros(3), axes=[0.1, 0.1, 0.1], powers=[40, 40, 1])
-    # not too far for the single-point path: 10 m is 100 semi-axes, 100^80 = 1e160
+    # 10 m is 100 semi-axes: 100^80 = 1e160 does not overflow; the farther points do
     np.testing.assert_allclose(modulated_velocity([10.0, 0, 0], [1.0, 0, 0], [box]), [1.0, 0, 0])
     ball = Obstacle(center=[1.0, 0, 0], axes=np.ones(3), linear_velocity=[1.0, 0, 0])
     f = np.array([1.0, 2.0, 3.0])
@@ -357,12 +363,11 @@ def test_extremely_far_points_stay_finite():
             np.testing.assert_allclose(velocity, f, rtol=1e-5)
 
 
-# --- the single-point path, the batch and the inputs -------------------------------------------
+# --- the batch and the inputs -----------------------------------------------------------------
 
 
 def test_batch_equals_single_point():
     rng = np.random.default_rng(7)
-    # 1-12: Python scalars; 20: numpy scalars; 40 > 32: no dense block matrices
     for n_obstacles in (1, 2, 5, 20, 40):
         obstacles = [random_obstacle(rng, moving=True) for _ in range(n_obstacles)]
         packed = pack_obstacles(obstacles)
@@ -390,15 +395,17 @@ def test_batch_equals_single_point():
         np.testing.assert_allclose(single[:30], terms, rtol=1e-9, atol=1e-12)
 
 
-def test_batch_in_chunks(monkeypatch):
+def test_reference_in_chunks(monkeypatch):
     import rwoa.modulation as modulation
 
     rng = np.random.default_rng(8)
-    obstacles = [random_obstacle(rng, moving=True) for _ in range(3)]
+    packed = pack_obstacles([random_obstacle(rng, moving=True) for _ in range(3)])
     x = rng.uniform(-3, 3, (50, 3))
-    whole = modulated_velocity_batch(x, -x, obstacles)
+    whole = _reference_velocities(x, -x, packed, DEFAULT_ESCAPE_SPEED)
     monkeypatch.setattr(modulation, "_CHUNK_ELEMENTS", 21)  # 7 points a chunk
-    np.testing.assert_allclose(modulated_velocity_batch(x, -x, obstacles), whole, rtol=1e-13)
+    chunked = _reference_velocities(x, -x, packed, DEFAULT_ESCAPE_SPEED)
+    np.testing.assert_allclose(chunked, whole, rtol=1e-13)
+    np.testing.assert_allclose(modulated_velocity_batch(x, -x, packed), whole, rtol=1e-12)
 
 
 def test_no_obstacles_returns_the_ds_velocity():
@@ -466,6 +473,166 @@ def test_bad_inputs_are_rejected():
         modulated_velocity_batch(np.ones((3, 3)), np.ones((2, 3)), obstacles)
     with pytest.raises(InvalidInput, match="x"):
         modulated_velocity_batch(np.full((2, 3), np.nan), np.ones((2, 3)), obstacles)
+
+
+# --- the compiled kernels against the vectorized reference --------------------------------------
+
+
+def surface_by_bisection(obstacle, direction):
+    """The margin surface point (Gamma = 1) along ``direction`` from the center, for any
+    powers (Gamma grows along every ray from the center)."""
+    low, high = 0.0, 1.0
+    while obstacle.gamma(obstacle.center + high * direction) < 1.0:
+        high *= 2.0
+    for _ in range(80):
+        mid = 0.5 * (low + high)
+        if obstacle.gamma(obstacle.center + mid * direction) < 1.0:
+            low = mid
+        else:
+            high = mid
+    return obstacle.center + low * direction
+
+
+def random_points(rng, obstacles):
+    """Points of every kind around ``obstacles``: outside, inside margins, on and next to
+    margin surfaces, at and next to centers, far to extremely far."""
+    found = list(rng.uniform(-3, 3, (12, 3)))
+    for obstacle in obstacles[:4]:
+        local = rng.uniform(-1, 1, 3) / np.sqrt(3) * rng.choice([0.2, 0.9, 0.999])
+        found.append(obstacle.center + obstacle.rotation @ (local * obstacle.scaled_axes()))
+        surface = surface_by_bisection(obstacle, rng.normal(size=3))
+        found.append(surface)
+        found.append(
+            obstacle.center + (1 + rng.choice([-1e-9, 1e-9])) * (surface - obstacle.center)
+        )
+        found.append(obstacle.center.copy())
+        found.append(obstacle.center + rng.choice([1e-9, 1e-200]) * rng.normal(size=3))
+    for distance in (1e1, 1e3, 1e30, 1e150, 1e300):
+        found.append(distance * unit(rng.normal(size=3)))
+    return np.array(found)
+
+
+def random_velocities(rng, count):
+    f = rng.normal(size=(count, 3)) * rng.choice([1.0, 10.0], (count, 1))
+    f[rng.random(count) < 0.25] = 0.0
+    return f
+
+
+def velocity_scale(x, f, obstacles, escape_speed):
+    """What rounding errors of Eq 3 at points (P, 3) are relative to: |f|, each obstacle's
+    weighted point velocity in Eq 11 and the escape speed floor. (P,)"""
+    with np.errstate(over="ignore", invalid="ignore"):
+        gammas = np.stack([o.gamma(x) for o in obstacles], axis=-1)  # (P, N)
+        gammas = np.nan_to_num(gammas, nan=np.inf)
+        weights = obstacle_weights(np.minimum(gammas, 1e250))
+        smoothing = np.array([o.smoothing for o in obstacles])
+        factors = weights * np.exp(-(np.maximum(gammas, 1.0) - 1.0) / smoothing)
+        speeds = np.stack([np.linalg.norm(o.point_velocity(x), axis=-1) for o in obstacles], -1)
+        terms = np.where(factors > 0, factors * speeds, 0.0).sum(axis=-1)
+    return np.linalg.norm(f, axis=-1) + terms + escape_speed
+
+
+def random_obstacle_set(rng):
+    n_obstacles = rng.choice(
+        [1, 1, 2, 3, 5, 8, 13, 40], p=[0.2, 0.1, 0.2, 0.15, 0.15, 0.1, 0.07, 0.03]
+    )
+    unit_reactivity = rng.random() < 0.4
+    obstacles = []
+    for _ in range(n_obstacles):
+        overrides = {}
+        if unit_reactivity:
+            overrides["reactivity"] = 1.0
+        if rng.random() < 0.15:
+            overrides["powers"] = rng.integers(1, 6, 3)
+        kind = rng.integers(4)  # static, moving, only translating, only rotating
+        obstacle = random_obstacle(rng, moving=kind > 0, **overrides)
+        if kind == 2:
+            obstacle = obstacle.with_pose(
+                obstacle.center, obstacle.rotation, obstacle.linear_velocity, np.zeros(3)
+            )
+        elif kind == 3:
+            obstacle = obstacle.with_pose(
+                obstacle.center, obstacle.rotation, np.zeros(3), obstacle.angular_velocity
+            )
+        obstacles.append(obstacle)
+    return obstacles
+
+
+@pytest.mark.filterwarnings("error")
+def test_kernels_equal_the_reference():
+    rng = np.random.default_rng(20)
+    cases = 0
+    worst = 0.0
+    for _ in range(120):
+        obstacles = random_obstacle_set(rng)
+        packed = pack_obstacles(obstacles)
+        x = random_points(rng, obstacles)
+        f = random_velocities(rng, len(x))
+        escape_speed = DEFAULT_ESCAPE_SPEED if rng.random() < 0.7 else rng.choice([0.0, 0.5])
+        reference = _reference_velocities(x, f, packed, escape_speed)
+        batch = modulated_velocity_batch(x, f, packed, escape_speed=escape_speed)
+        single = np.array(
+            [
+                modulated_velocity(p, v, obstacles, escape_speed=escape_speed)
+                for p, v in zip(x, f, strict=True)
+            ]
+        )
+        np.testing.assert_array_equal(batch, single)  # the same compiled code
+        assert np.all(np.isfinite(single))
+        error = np.abs(single - reference).max(axis=1)
+        ratio = error / np.maximum(velocity_scale(x, f, obstacles, escape_speed), 1e-300)
+        worst = max(worst, ratio.max())
+        cases += len(x)
+    assert cases > 3000
+    assert worst <= 1e-12, worst
+
+
+def test_kernel_inputs_of_every_form_agree():
+    rng = np.random.default_rng(21)
+    obstacles = [random_obstacle(rng, moving=True) for _ in range(4)]
+    x, f = np.array([0.3, -2.0, 1.5]), np.array([1.0, 0.5, -0.2])
+    expected = modulated_velocity(x, f, obstacles)
+    for same in (tuple(obstacles), iter(obstacles), pack_obstacles(obstacles)):
+        np.testing.assert_array_equal(modulated_velocity(x, f, same), expected)
+    strided = np.stack([x, f], axis=1)  # columns: non-contiguous (3,) views
+    np.testing.assert_array_equal(
+        modulated_velocity(strided[:, 0], strided[:, 1], obstacles), expected
+    )
+    np.testing.assert_array_equal(modulated_velocity(x.tolist(), tuple(f), obstacles), expected)
+    np.testing.assert_array_equal(modulated_velocity([0, 0, 3], [0, 0, 0], []), [0.0, 0.0, 0.0])
+    batch = modulated_velocity_batch(np.tile(x, (2, 1)).T.copy().T, np.tile(f, (2, 1)), obstacles)
+    np.testing.assert_array_equal(batch, [expected, expected])
+
+
+def test_importing_compiles_nothing():
+    code = (
+        "import sys, rwoa\n"
+        "assert 'numba' not in sys.modules\n"
+        "from rwoa import _kernels, modulation\n"
+        "assert not _kernels.modulate_point.signatures\n"
+        "assert not _kernels.modulate_points.signatures\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+def _triple(value):
+    return 3.0 * value
+
+
+def test_kernels_compile_without_a_writable_cache_directory(monkeypatch):
+    # numba raises at decoration where no cache directory is writable (a read-only
+    # install without a writable home): rwoa._kernels then compiles in memory, silently
+    import numba
+
+    monkeypatch.setattr(numba.config, "CACHE_LOCATOR_CLASSES", "UserProvidedCacheLocator")
+    monkeypatch.setattr(numba.config, "CACHE_DIR", "")
+    with pytest.raises(RuntimeError, match="cannot cache"):
+        numba.njit(cache=True)(_triple)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        kernel = _kernels._jit(_triple)
+        assert kernel(2.0) == 6.0
+    assert type(kernel._cache).__name__ == "NullCache"
 
 
 # --- impenetrability on the margin surface -------------------------------------------------------

@@ -392,3 +392,81 @@ def test_finite_difference_rotation_derivative_of_constant_velocity():
     h = 0.01
     relative = motion.state(1.0 + h).rotation @ motion.state(1.0 - h).rotation.T
     np.testing.assert_allclose(relative, exp_so3(2 * h * motion.angular_velocity), atol=1e-14)
+
+
+# --- the kernel row (the modulation's packed parameters) --------------------------------
+
+
+def test_kernel_row_holds_the_parameters_in_the_kernels_layout():
+    from rwoa import _kernels as k
+
+    rng = np.random.default_rng(4)
+    obstacle = random_obstacle(
+        rng,
+        linear_velocity=rng.normal(size=3),
+        angular_velocity=rng.normal(size=3),
+        reactivity=1.7,
+        smoothing=0.4,
+    )
+    row = obstacle.kernel_row
+    assert row.shape == (k.ROW_SIZE,) and row.dtype == float
+    assert not row.flags.writeable
+    np.testing.assert_array_equal(row[k.CENTER : k.CENTER + 3], obstacle.center)
+    np.testing.assert_array_equal(row[k.ROTATION : k.ROTATION + 9], obstacle.rotation.ravel())
+    np.testing.assert_array_equal(
+        row[k.LINEAR_VELOCITY : k.LINEAR_VELOCITY + 3], obstacle.linear_velocity
+    )
+    np.testing.assert_array_equal(
+        row[k.ANGULAR_VELOCITY : k.ANGULAR_VELOCITY + 3], obstacle.angular_velocity
+    )
+    np.testing.assert_array_equal(row[k.SCALED_AXES : k.SCALED_AXES + 3], obstacle.scaled_axes())
+    np.testing.assert_array_equal(row[k.POWERS : k.POWERS + 3], obstacle.powers)
+    assert row[k.REACTIVITY] == 1.7
+    assert row[k.SMOOTHING] == 0.4
+
+
+def test_with_pose_matches_a_validated_snapshot():
+    from rwoa import _kernels as k
+
+    rng = np.random.default_rng(5)
+    shape = random_obstacle(rng, reactivity=0.8, smoothing=1.5)
+    center, linear, angular = rng.normal(size=(3, 3))
+    rotation = exp_so3(rng.normal(size=3))
+    fast = shape.with_pose(center, rotation, linear, angular)
+    slow = Obstacle(
+        center=center,
+        axes=shape.axes,
+        powers=shape.powers,
+        orientation=rotation,
+        linear_velocity=linear,
+        angular_velocity=angular,
+        margin=shape.margin,
+        reactivity=shape.reactivity,
+        smoothing=shape.smoothing,
+    )
+    np.testing.assert_array_equal(fast.kernel_row, slow.kernel_row)
+    assert not fast.kernel_row.flags.writeable
+    np.testing.assert_array_equal(
+        shape.kernel_row[k.SCALED_AXES :], fast.kernel_row[k.SCALED_AXES :]
+    )
+    # the orientation is converted when first read, then kept
+    assert "orientation" not in vars(fast)
+    np.testing.assert_allclose(fast.orientation, slow.orientation, atol=1e-15)
+    assert fast.orientation is fast.orientation
+    with pytest.raises(AttributeError, match="no_such_field"):
+        fast.no_such_field  # noqa: B018
+    assert Obstacle(center=np.zeros(3), axes=np.ones(3)).orientation.tolist() == [1, 0, 0, 0]
+
+
+def test_motions_without_spin_keep_their_orientation():
+    for motion in (
+        ConstantVelocity(start=np.zeros(3), velocity=[1.0, 0, 0], orientation=QUAT_Z90),
+        ConstantAngularVelocity(center=np.zeros(3), angular_velocity=np.zeros(3)),
+    ):
+        assert motion.state(2.5).rotation is motion.orientation
+    spinning = MOTIONS["constant_velocity"]
+    np.testing.assert_allclose(
+        spinning.state(2.0).rotation,
+        exp_so3(2.0 * spinning.angular_velocity) @ spinning.orientation,
+        atol=1e-15,
+    )

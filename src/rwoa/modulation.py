@@ -39,27 +39,32 @@ On or inside a margin-scaled surface (``Gamma_k <= 1``, which Eq 8-9 do not cove
 * at the exact center, where the normal is undefined, ``n`` is the obstacle's shortest
   (margin-scaled) axis, the shortest way out.
 
-Two implementations follow these rules and are tested against each other: a vectorized one
-over points (``_evaluate``; used by :func:`modulated_velocity_batch`,
-:func:`modulation_terms` and as the fallback) and one for a single point
-(:func:`modulated_velocity`) that spends as few numpy calls as it can, because it runs every
-control step (numpy calls cost microseconds each on small arrays; its sequential product of
-Eq 10 and its per-obstacle scalars run on Python floats). It hands over to the vectorized
-one only at or next to an obstacle's center and where a power could overflow.
+Two implementations follow these rules and are tested against each other:
 
-Build the :class:`PackedObstacles` once per control step (:func:`pack_obstacles`) and pass
-it to every call; every function also takes a sequence of :class:`rwoa.Obstacle` and packs
-it itself. Points are ``(..., 3)`` arrays, batch axes first.
+* compiled kernels (:mod:`rwoa._kernels`, numba) that loop over the obstacles with scalar
+  math, for :func:`modulated_velocity` (every control step) and
+  :func:`modulated_velocity_batch`. They take the obstacles as one ``(N, 26)`` array, a
+  row per snapshot (``rwoa.Obstacle.kernel_row``, built with the snapshot), so a list of
+  snapshots is packed by one array call. They compile on first use (seconds; then
+  cached on disk, so later processes load them in a fraction of a second): call
+  :func:`modulated_velocity` once before a real-time loop starts.
+* the vectorized numpy reference over points (``_reference_evaluation``), which gives
+  every term of Eq 3 (:func:`modulation_terms`, :func:`velocity_shift`,
+  :func:`obstacle_weights`).
+
+Pass either a sequence of :class:`rwoa.Obstacle` snapshots or their
+:class:`PackedObstacles` (:func:`pack_obstacles`, which also builds the reference's
+arrays). Points are ``(..., 3)`` arrays, batch axes first.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
 
+from rwoa import _kernels
 from rwoa._validate import finite_array, nonnegative_scalar, points
 from rwoa.errors import InvalidInput
 from rwoa.obstacles import Obstacle
@@ -67,10 +72,8 @@ from rwoa.obstacles import Obstacle
 DEFAULT_ESCAPE_SPEED = 0.1
 """Default floor [m/s] of the escape speed inside a margin (see the module docstring)."""
 
-_GAMMA_MAX = 1e250  # Gamma is clamped here far away so that Eq 9 never meets inf / inf
-_DENSE_MAX = 32  # up to this many obstacles the single-point path uses dense block matrices
-_SCALAR_LOOP_MAX = 12  # up to this many, its per-obstacle scalars are Python floats
-_CHUNK_ELEMENTS = 1 << 18  # points x obstacles per chunk of modulated_velocity_batch
+_GAMMA_MAX = _kernels.GAMMA_MAX  # Gamma is clamped here far away (Eq 9 never meets inf / inf)
+_CHUNK_ELEMENTS = 1 << 18  # points x obstacles per chunk of the vectorized reference
 
 
 # --- packing ----------------------------------------------------------------------------
@@ -80,10 +83,11 @@ class PackedObstacles(NamedTuple):
     """N obstacle snapshots stacked into arrays; build once per control step with
     :func:`pack_obstacles` and pass to every function of this module.
 
-    The first fields are the obstacles' parameters; the others are derived from them for
-    the kernels and hold no other information.
+    ``parameters`` holds everything (the kernels' input); the other fields are views of it
+    or derived from it for the vectorized reference, and hold no other information.
     """
 
+    parameters: np.ndarray  # (N, 26) one Obstacle.kernel_row per obstacle (rwoa._kernels)
     centers: np.ndarray  # (N, 3) [m], world frame
     rotations: np.ndarray  # (N, 3, 3) world <- obstacle
     scaled_axes: np.ndarray  # (N, 3) [m] eta * a: semi-axes of the margin surface Gamma = 1
@@ -95,32 +99,24 @@ class PackedObstacles(NamedTuple):
     any_moving: bool  # some obstacle has a non-zero velocity
     to_unit: np.ndarray  # (N, 3, 3) R diag(1 / (eta a)): u = x~ / (eta a) = (x - c) @ to_unit
     gradient: np.ndarray  # (N, 3, 3) R diag(2 p / (eta a)): Eq 6 normal = gradient @ u^(2p-1)
-    # single-point path, obstacle-major (entry 3 k + j is component j of obstacle k):
-    unit_rows: np.ndarray  # (3, 3N): u = x @ unit_rows - unit_offsets
-    unit_offsets: np.ndarray  # (3N,)
-    odd_powers: np.ndarray | None  # (3N,) 2 p - 1 as floats; None when every p = 1
-    block_sum: np.ndarray | None  # (3N, N): Gamma = (u^(2p-1) * u) @ block_sum; N <= 32
-    normal_map: np.ndarray | None  # (3N, 3N) block-diagonal gradient; N <= 32
     power_rows: tuple[tuple[int, np.ndarray], ...]  # (p, rows i * N + k of u with p_ki = p > 1)
     twists: np.ndarray | None  # (N, 9) [v | w | w x c]; None when nothing moves
     unit_reactivity: bool  # every sigma = 1
     neg_inv_reactivity: np.ndarray  # (N,) -1 / sigma
     neg_inv_smoothing: np.ndarray  # (N,) -1 / rho
-    fast_reach: float  # the single-point path serves |x_i| <= this [m] (no overflow)
 
 
-def _pack_arrays(
-    centers: np.ndarray,
-    rotations: np.ndarray,
-    scaled_axes: np.ndarray,
-    powers: np.ndarray,
-    linear_velocities: np.ndarray,
-    angular_velocities: np.ndarray,
-    reactivity: np.ndarray,
-    smoothing: np.ndarray,
-) -> PackedObstacles:
-    """Derive the kernels' arrays. Runs every control step: few numpy calls, and Python
-    floats for the per-obstacle scalars."""
+def _pack_arrays(parameters: np.ndarray) -> PackedObstacles:
+    """Derive the reference's arrays from the (N, 26) rows."""
+    n = len(parameters)
+    centers = parameters[:, _kernels.CENTER : _kernels.CENTER + 3]
+    rotations = parameters[:, _kernels.ROTATION : _kernels.ROTATION + 9].reshape(n, 3, 3)
+    linear_velocities = parameters[:, _kernels.LINEAR_VELOCITY : _kernels.LINEAR_VELOCITY + 3]
+    angular_velocities = parameters[:, _kernels.ANGULAR_VELOCITY : _kernels.ANGULAR_VELOCITY + 3]
+    scaled_axes = parameters[:, _kernels.SCALED_AXES : _kernels.SCALED_AXES + 3]
+    powers = parameters[:, _kernels.POWERS : _kernels.POWERS + 3].astype(int)
+    reactivity = parameters[:, _kernels.REACTIVITY]
+    smoothing = parameters[:, _kernels.SMOOTHING]
     inv_axes = 1.0 / scaled_axes  # (N, 3)
     twice_powers = 2.0 * powers
     row_powers = powers.T.ravel().tolist()  # component-major: row i * N + k
@@ -138,19 +134,9 @@ def _pack_arrays(
             )
         ]
         twists = np.concatenate([linear_velocities, angular_velocities, w_cross_c], axis=1)
-    n = len(centers)
-    to_unit = rotations * inv_axes[:, None, :]
-    gradient = rotations * (twice_powers * inv_axes)[:, None, :]
-    block_sum = normal_map = None
-    if n <= _DENSE_MAX:
-        eye = np.eye(n)
-        block_sum = eye.repeat(3, axis=0)
-        normal_map = (gradient[:, :, None, :] * eye[:, None, :, None]).reshape(3 * n, 3 * n)
-    # |u_i| <= sqrt(3) (|x|_inf + |c|_inf) / min(eta a), and u^(2p) must stay below 1e300
-    unit_limit = 10.0 ** (150.0 / max(row_powers, default=1))
-    reach = unit_limit * float(scaled_axes.min(initial=np.inf)) / math.sqrt(3.0)
     sigmas = reactivity.tolist()
     return PackedObstacles(
+        parameters=parameters,
         centers=centers,
         rotations=rotations,
         scaled_axes=scaled_axes,
@@ -160,20 +146,57 @@ def _pack_arrays(
         reactivity=reactivity,
         smoothing=smoothing,
         any_moving=any_moving,
-        to_unit=to_unit,
-        gradient=gradient,
-        unit_rows=to_unit.transpose(1, 0, 2).reshape(3, 3 * n),
-        unit_offsets=(centers[:, None, :] @ to_unit).ravel(),
-        odd_powers=(twice_powers - 1.0).ravel() if rows_of else None,
-        block_sum=block_sum,
-        normal_map=normal_map,
+        to_unit=rotations * inv_axes[:, None, :],
+        gradient=rotations * (twice_powers * inv_axes)[:, None, :],
         power_rows=tuple((power, np.array(rows)) for power, rows in sorted(rows_of.items())),
         twists=twists,
         unit_reactivity=all(sigma == 1.0 for sigma in sigmas),
         neg_inv_reactivity=np.array([-1.0 / sigma for sigma in sigmas]),
         neg_inv_smoothing=np.array([-1.0 / rho for rho in smoothing.tolist()]),
-        fast_reach=reach - float(abs(centers).max(initial=0.0)),
     )
+
+
+def _stack_rows(obstacles: Sequence[Obstacle]) -> np.ndarray:
+    """(N, 26) read-only parameter rows of snapshots that are known to be rwoa.Obstacle.
+
+    The rows are joined as bytes: one C call, several times faster than np.array or
+    np.concatenate on a list of small arrays. Read-only, like every parameter array given
+    to the kernels (one compiled specialization).
+    """
+    if not obstacles:
+        return _NO_PARAMETERS
+    joined = b"".join([o.kernel_row for o in obstacles])  # (26,) C-contiguous float64 rows
+    return np.frombuffer(joined).reshape(len(obstacles), _kernels.ROW_SIZE)
+
+
+_NO_PARAMETERS = np.zeros((0, _kernels.ROW_SIZE))
+_NO_PARAMETERS.flags.writeable = False
+
+
+def _checked_obstacles(obstacles) -> tuple[Obstacle, ...]:
+    if isinstance(obstacles, Obstacle):
+        raise InvalidInput("obstacles", obstacles, "a sequence of rwoa.Obstacle (not one)")
+    try:
+        obstacles = tuple(obstacles)
+    except TypeError as exc:
+        raise InvalidInput("obstacles", obstacles, "a sequence of rwoa.Obstacle") from exc
+    for obstacle in obstacles:
+        if not isinstance(obstacle, Obstacle):
+            raise InvalidInput("obstacles", obstacle, "rwoa.Obstacle snapshots")
+    return obstacles
+
+
+def _parameters(obstacles: Sequence[Obstacle] | PackedObstacles) -> np.ndarray:
+    """The kernels' (N, 26) input; for a list or tuple of snapshots a few C calls."""
+    kind = type(obstacles)
+    if kind is list or kind is tuple:
+        rows = [o.kernel_row for o in obstacles if isinstance(o, Obstacle)]
+        if rows and len(rows) == len(obstacles):
+            joined = b"".join(rows)  # as in _stack_rows
+            return np.frombuffer(joined).reshape(len(rows), _kernels.ROW_SIZE)
+    if isinstance(obstacles, PackedObstacles):
+        return obstacles.parameters
+    return _stack_rows(_checked_obstacles(obstacles))
 
 
 def pack_obstacles(obstacles: Sequence[Obstacle] | PackedObstacles) -> PackedObstacles:
@@ -184,39 +207,13 @@ def pack_obstacles(obstacles: Sequence[Obstacle] | PackedObstacles) -> PackedObs
     """
     if isinstance(obstacles, PackedObstacles):
         return obstacles
-    if isinstance(obstacles, Obstacle):
-        raise InvalidInput("obstacles", obstacles, "a sequence of rwoa.Obstacle (not one)")
-    try:
-        obstacles = tuple(obstacles)
-    except TypeError as exc:
-        raise InvalidInput("obstacles", obstacles, "a sequence of rwoa.Obstacle") from exc
-    for obstacle in obstacles:
-        if not isinstance(obstacle, Obstacle):
-            raise InvalidInput("obstacles", obstacle, "rwoa.Obstacle snapshots")
+    obstacles = _checked_obstacles(obstacles)
     if not obstacles:
         return _EMPTY
-    return _pack_arrays(
-        centers=np.array([o.center for o in obstacles]),
-        rotations=np.array([o.rotation for o in obstacles]),
-        scaled_axes=np.array([o.axes for o in obstacles]) * np.array([o.margin for o in obstacles]),
-        powers=np.array([o.powers for o in obstacles]),
-        linear_velocities=np.array([o.linear_velocity for o in obstacles]),
-        angular_velocities=np.array([o.angular_velocity for o in obstacles]),
-        reactivity=np.array([o.reactivity for o in obstacles]),
-        smoothing=np.array([o.smoothing for o in obstacles]),
-    )
+    return _pack_arrays(_stack_rows(obstacles))
 
 
-_EMPTY = _pack_arrays(
-    centers=np.zeros((0, 3)),
-    rotations=np.zeros((0, 3, 3)),
-    scaled_axes=np.ones((0, 3)),
-    powers=np.ones((0, 3), dtype=int),
-    linear_velocities=np.zeros((0, 3)),
-    angular_velocities=np.zeros((0, 3)),
-    reactivity=np.ones(0),
-    smoothing=np.ones(0),
-)
+_EMPTY = _pack_arrays(_NO_PARAMETERS)
 
 
 # --- Eq 5-6 over all obstacles, vectorized over points ------------------------------------
@@ -442,7 +439,7 @@ def velocity_shift(x: np.ndarray, obstacles: Sequence[Obstacle] | PackedObstacle
     return _shift(geometry, _weights(geometry.gammas), packed).T.reshape(x.shape)
 
 
-# --- Eq 3: the vectorized implementation -------------------------------------------------
+# --- Eq 3: the vectorized reference ------------------------------------------------------
 
 
 class ModulationTerms(NamedTuple):
@@ -473,10 +470,11 @@ class _Evaluation(NamedTuple):
     velocity: np.ndarray  # (3, P)
 
 
-def _evaluate(
+def _reference_evaluation(
     x: np.ndarray, f_x: np.ndarray, packed: PackedObstacles, escape_speed: float
 ) -> _Evaluation:
-    """Eq 3 at points (P, 3) with DS velocities (P, 3), N >= 1 obstacles."""
+    """Eq 3 at points (P, 3) with DS velocities (P, 3), N >= 1 obstacles, vectorized over
+    points and obstacles (the reference of rwoa._kernels)."""
     with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
         geometry = _geometry(x, packed)
         normals = _unit_normals(geometry, packed)  # (3, N, P)
@@ -534,7 +532,8 @@ def modulation_terms(
 ) -> ModulationTerms:
     """All terms of Eq 3 at one point: Gamma, normals, weights, eigenvalues, each ``M_k``,
     the combined matrix of Eq 10, the shift of Eq 11 and the velocity (for inspection
-    and tests; :func:`modulated_velocity` is the fast path)."""
+    and tests, from the vectorized reference; :func:`modulated_velocity` is the fast
+    path)."""
     x = finite_array("x", x, (3,))
     f_x = finite_array("f_x", f_x, (3,))
     packed = pack_obstacles(obstacles)
@@ -553,7 +552,7 @@ def modulation_terms(
             escape=np.zeros(3),
             velocity=f_x.copy(),
         )
-    result = _evaluate(x[None], f_x[None], packed, escape_speed)
+    result = _reference_evaluation(x[None], f_x[None], packed, escape_speed)
     normals = result.normals[:, :, 0].T  # (N, 3)
     radial, tangential = result.radial[:, 0], result.tangential[:, 0]
     outer = normals[:, :, None] * normals[:, None, :]
@@ -573,6 +572,27 @@ def modulation_terms(
     )
 
 
+def _reference_velocities(
+    x: np.ndarray, f_x: np.ndarray, packed: PackedObstacles, escape_speed: float
+) -> np.ndarray:
+    """Eq 3 from the vectorized reference at points (P, 3) -> (P, 3), in chunks of
+    _CHUNK_ELEMENTS points x obstacles (what the kernels are tested against)."""
+    n_obstacles = len(packed.reactivity)
+    if n_obstacles == 0:
+        return f_x.copy()
+    out = np.empty_like(x)
+    chunk = max(1, _CHUNK_ELEMENTS // n_obstacles)
+    for start in range(0, len(x), chunk):
+        stop = start + chunk
+        out[start:stop] = _reference_evaluation(
+            x[start:stop], f_x[start:stop], packed, escape_speed
+        ).velocity.T
+    return out
+
+
+# --- Eq 3: the compiled kernels ---------------------------------------------------------
+
+
 def modulated_velocity_batch(
     x: np.ndarray,
     f_x: np.ndarray,
@@ -584,156 +604,12 @@ def modulated_velocity_batch(
     f_x = points("f_x", f_x)
     if f_x.shape != x.shape:
         raise InvalidInput("f_x", f_x.shape, f"the shape of x, {x.shape}")
-    packed = pack_obstacles(obstacles)
+    parameters = _parameters(obstacles)
     escape_speed = _check_escape_speed(escape_speed)
-    n_obstacles = len(packed.reactivity)
-    if n_obstacles == 0:
-        return f_x.copy()
-    flat_x, flat_f = x.reshape(-1, 3), f_x.reshape(-1, 3)
-    out = np.empty_like(flat_x)
-    chunk = max(1, _CHUNK_ELEMENTS // n_obstacles)
-    for start in range(0, len(flat_x), chunk):
-        stop = start + chunk
-        out[start:stop] = _evaluate(
-            flat_x[start:stop], flat_f[start:stop], packed, escape_speed
-        ).velocity.T
-    return out.reshape(x.shape)
-
-
-# --- Eq 3: the single-point path ---------------------------------------------------------
-
-
-def _fast_inside(
-    gamma_list: list[float],
-    x: tuple[float, float, float],
-    f_x: tuple[float, float, float],
-    packed: PackedObstacles,
-    escape_speed: float,
-) -> np.ndarray | None:
-    """The inside rules of the module docstring at one point, on Python floats: only the
-    deepest obstacle acts, with its surface eigenvalues (lambda_t = 2, lambda_r = 0 or 1),
-    its point velocity as the shift, plus the escape velocity. Its Gamma and normal are
-    recomputed from ``x - c`` (``x @ A - c @ A`` cancels digits near the center). None if
-    the normal is degenerate (at or next to the center)."""
-    k = min(range(len(gamma_list)), key=gamma_list.__getitem__)
-    px, py, pz = x
-    cx, cy, cz = packed.centers[k].tolist()
-    dx, dy, dz = px - cx, py - cy, pz - cz
-    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = packed.to_unit[k].tolist()
-    unit = (
-        dx * a00 + dy * a10 + dz * a20,
-        dx * a01 + dy * a11 + dz * a21,
-        dx * a02 + dy * a12 + dz * a22,
-    )
-    raised = [u ** (2 * p - 1) for u, p in zip(unit, packed.powers[k].tolist(), strict=True)]
-    gamma = sum(r * u for r, u in zip(raised, unit, strict=True))
-    (g00, g01, g02), (g10, g11, g12), (g20, g21, g22) = packed.gradient[k].tolist()
-    r0, r1, r2 = raised
-    nx, ny, nz = (
-        g00 * r0 + g01 * r1 + g02 * r2,
-        g10 * r0 + g11 * r1 + g12 * r2,
-        g20 * r0 + g21 * r1 + g22 * r2,
-    )
-    square = nx * nx + ny * ny + nz * nz
-    if not 1e-200 < square < 1e200:
-        return None
-    sx = sy = sz = 0.0
-    if packed.twists is not None:  # the deepest obstacle's point velocity
-        vx, vy, vz, wx, wy, wz, _, _, _ = packed.twists[k].tolist()
-        sx, sy, sz = vx + wy * dz - wz * dy, vy + wz * dx - wx * dz, vz + wx * dy - wy * dx
-    ux, uy, uz = f_x[0] - sx, f_x[1] - sy, f_x[2] - sz
-    along = nx * ux + ny * uy + nz * uz
-    drop = (along + along if along < 0.0 else along) / square  # (lambda_t - lambda_r) / |n|^2
-    depth = 1.0 - min(gamma, 1.0) ** (1.0 / float(packed.reactivity[k]))
-    escape = depth * max(math.sqrt(ux * ux + uy * uy + uz * uz), escape_speed) / math.sqrt(square)
-    push = escape - drop
-    vx, vy, vz = 2 * ux + push * nx + sx, 2 * uy + push * ny + sy, 2 * uz + push * nz + sz
-    if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(vz)):
-        return None
-    return np.array((vx, vy, vz))
-
-
-def _fast_velocity(
-    x: np.ndarray, f_x: np.ndarray, packed: PackedObstacles, escape_speed: float
-) -> np.ndarray | None:
-    """Eq 3 at one point in as few numpy calls as it can (inside a margin: _fast_inside).
-
-    Returns None where it does not apply (so far away that a power could overflow, at or
-    next to the center of an obstacle, or a non-finite value), and the caller falls back to
-    :func:`_evaluate`. The normals stay unnormalized:
-    ``M_k v = (1 + a) v - a (1 + t) (n . v) n / |n|^2`` with ``t = 1`` when approaching.
-    The sequential product of Eq 10 and, for up to _SCALAR_LOOP_MAX obstacles, the weights
-    run on Python floats, cheaper than numpy calls on a few numbers. numpy methods rather
-    than functions: the function wrappers cost microseconds each.
-    """
-    px, py, pz = x.tolist()
-    if max(abs(px), abs(py), abs(pz)) > packed.fast_reach:
-        return None
-    n = len(packed.reactivity)
-    unit = x @ packed.unit_rows - packed.unit_offsets  # (3N,) Eq 5
-    raised = unit if packed.odd_powers is None else unit**packed.odd_powers  # u^(2p-1)
-    if packed.normal_map is not None:
-        gammas = (raised * unit) @ packed.block_sum  # (N,)
-        normals = (packed.normal_map @ raised).reshape(n, 3).tolist()  # (N, 3) Eq 6
-    else:
-        gammas = (raised * unit).reshape(n, 3).sum(axis=1)
-        normals = (packed.gradient @ raised.reshape(n, 3, 1)).reshape(n, 3).tolist()
-    gamma_list = gammas.tolist()
-    fx, fy, fz = f_x.tolist()
-    if min(gamma_list) <= 1.0:
-        return _fast_inside(gamma_list, (px, py, pz), (fx, fy, fz), packed, escape_speed)
-    if n <= _SCALAR_LOOP_MAX:  # Eq 8-9, 11 on Python floats: cheaper than numpy for few
-        excess = [gamma - 1.0 for gamma in gamma_list]
-        offsets = []
-        smoothed = []
-        for own, gamma, exponent, rate in zip(
-            excess,
-            gamma_list,
-            packed.neg_inv_reactivity.tolist(),
-            packed.neg_inv_smoothing.tolist(),
-            strict=True,
-        ):
-            weight = 2.0  # Eq 9; the i = k factor is 1/2
-            for other in excess:
-                weight *= other / (own + other)
-            offsets.append(weight * gamma**exponent)  # a (Eq 8)
-            smoothed.append(weight * math.exp(own * rate))  # factor of Eq 11
-        factor = np.array(smoothed) if packed.twists is not None else None
-    else:
-        excess = gammas - 1.0
-        weights = 2.0 * (excess / (excess.reshape(n, 1) + excess)).prod(axis=1)  # Eq 9
-        offsets = (weights * gammas**packed.neg_inv_reactivity).tolist()  # a (Eq 8)
-        if packed.twists is not None:
-            factor = weights * np.exp(excess * packed.neg_inv_smoothing)
-    if packed.twists is not None:  # Eq 11: F v + (F w) x x - F (w x c)
-        vx, vy, vz, wx, wy, wz, cx, cy, cz = (factor @ packed.twists).tolist()
-        sx = vx + wy * pz - wz * py - cx
-        sy = vy + wz * px - wx * pz - cy
-        sz = vz + wx * py - wy * px - cz
-        ux, uy, uz = fx - sx, fy - sy, fz - sz  # the velocity being modulated
-    else:
-        sx = sy = sz = 0.0
-        ux, uy, uz = fx, fy, fz
-    vx, vy, vz = ux, uy, uz
-    try:  # M_1 (M_2 (... (M_N u)))
-        for (nx, ny, nz), a in zip(reversed(normals), reversed(offsets), strict=True):
-            along = (nx * vx + ny * vy + nz * vz) / (nx * nx + ny * ny + nz * nz)
-            if nx * ux + ny * uy + nz * uz < 0.0:  # approaching: lambda_r = 1 - a
-                along *= a + a  # lambda_t - lambda_r
-            else:  # tail effect: lambda_r = 1
-                along *= a
-            a += 1.0  # lambda_t
-            vx = a * vx - along * nx
-            vy = a * vy - along * ny
-            vz = a * vz - along * nz
-    except ZeroDivisionError:
-        return None
-    vx += sx
-    vy += sy
-    vz += sz
-    if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(vz)):
-        return None
-    return np.array((vx, vy, vz))
+    flat_x = np.array(x.reshape(-1, 3), order="C")  # a writable C array: one specialization
+    flat_f = np.array(f_x.reshape(-1, 3), order="C")
+    velocity = _kernels.modulate_points(flat_x, flat_f, parameters, escape_speed)
+    return velocity.reshape(x.shape)
 
 
 def modulated_velocity(
@@ -746,32 +622,31 @@ def modulated_velocity(
 
     ``M(x) (f_x - s(x)) + s(x)`` with the combined matrix of Eq 10 and the shift of
     Eq 11, plus the escape velocity on or inside a margin (module docstring). Always
-    finite for finite inputs.
+    finite for finite inputs. The first call in a process compiles the kernel or loads
+    it from the disk cache (module docstring).
 
     Args:
         x: End-effector position [m], (3,).
         f_x: Original DS velocity at ``x`` [m/s], (3,).
-        obstacles: Obstacle snapshots, or their :func:`pack_obstacles` (faster: pack once
-            per control step). Empty: returns ``f_x``.
+        obstacles: Obstacle snapshots (packed with one array call), or their
+            :func:`pack_obstacles`. Empty: returns ``f_x``.
         escape_speed: Floor [m/s] of the escape speed inside a margin, >= 0.
     """
-    x = np.asarray(x, dtype=float)
-    f_x = np.asarray(f_x, dtype=float)
+    x = np.ascontiguousarray(x, dtype=float)
+    f_x = np.ascontiguousarray(f_x, dtype=float)
     if x.shape != (3,):
         raise InvalidInput("x", x, "a position of shape (3,)")
     if f_x.shape != (3,):
         raise InvalidInput("f_x", f_x, "a velocity of shape (3,)")
-    packed = obstacles if isinstance(obstacles, PackedObstacles) else pack_obstacles(obstacles)
-    escape_speed = _check_escape_speed(escape_speed)
-    if len(packed.reactivity):
-        velocity = _fast_velocity(x, f_x, packed, escape_speed)
-        if velocity is not None:
-            return velocity
-    x = finite_array("x", x)
-    f_x = finite_array("f_x", f_x)
-    if len(packed.reactivity) == 0:
-        return f_x.copy()
-    return _evaluate(x[None], f_x[None], packed, escape_speed).velocity[:, 0]
+    parameters = _parameters(obstacles)
+    if escape_speed != DEFAULT_ESCAPE_SPEED:
+        escape_speed = nonnegative_scalar("escape_speed", escape_speed)
+    try:
+        return _kernels.modulate_point(x, f_x, parameters, escape_speed)
+    except ValueError:  # the kernel found a non-finite input: name it
+        finite_array("x", x)
+        finite_array("f_x", f_x)
+        raise
 
 
 __all__ = [

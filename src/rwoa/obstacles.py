@@ -66,7 +66,8 @@ class Obstacle:
     center: np.ndarray
     axes: np.ndarray
     powers: np.ndarray = (1, 1, 1)  # type: ignore[assignment]
-    orientation: np.ndarray = (1.0, 0.0, 0.0, 0.0)  # type: ignore[assignment]
+    # a factory, so that no class attribute hides a with_pose snapshot's missing (lazy) one
+    orientation: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
     linear_velocity: np.ndarray = (0.0, 0.0, 0.0)  # type: ignore[assignment]
     angular_velocity: np.ndarray = (0.0, 0.0, 0.0)  # type: ignore[assignment]
     margin: np.ndarray | float = 1.0

@@ -2,6 +2,7 @@
 (rwoa.sim.scenario)."""
 
 import copy
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -203,7 +204,10 @@ def test_files_seds_paths_and_toml_errors(tmp_path):
     model.parent.mkdir()
     model.write_bytes(b"placeholder")
     text = scenario_path("paper").read_text()
-    text = text.replace('type = "linear"\ngain = 1.0', 'type = "seds"\nmodel = "models/seds.npz"')
+    text = re.sub(
+        r'type = "linear"\ngain = [0-9.]+', 'type = "seds"\nmodel = "models/seds.npz"', text
+    )
+    assert 'type = "seds"' in text
     path = tmp_path / "mine.toml"
     path.write_text(text)
     scenario = load_scenario(path, check=False)

@@ -42,3 +42,13 @@ def test_paper_outcome_checker():
         "rwoa": True,
     }
     assert paper_outcome({"rwoa": {**clear, "reached": False}}) == {"rwoa": False}
+
+
+def test_scenario_with_a_learned_seds_ds():
+    from rwoa.ds import SEDS
+    from rwoa.experiments import load, run_scenario
+
+    scenario = load("seds_reach")
+    assert isinstance(scenario.make_ds(), SEDS)
+    metrics = run_scenario(scenario, "rwoa", "kinematic", progress=False).metrics
+    assert not metrics["collision"] and metrics["reached"]

@@ -563,7 +563,7 @@ def test_kernels_equal_the_reference():
     rng = np.random.default_rng(20)
     cases = 0
     worst = 0.0
-    for _ in range(120):
+    for _ in range(200):
         obstacles = random_obstacle_set(rng)
         packed = pack_obstacles(obstacles)
         x = random_points(rng, obstacles)
@@ -583,7 +583,7 @@ def test_kernels_equal_the_reference():
         ratio = error / np.maximum(velocity_scale(x, f, obstacles, escape_speed), 1e-300)
         worst = max(worst, ratio.max())
         cases += len(x)
-    assert cases > 3000
+    assert cases > 5000
     assert worst <= 1e-12, worst
 
 

@@ -464,9 +464,14 @@ def test_motions_without_spin_keep_their_orientation():
         ConstantAngularVelocity(center=np.zeros(3), angular_velocity=np.zeros(3)),
     ):
         assert motion.state(2.5).rotation is motion.orientation
-    spinning = MOTIONS["constant_velocity"]
-    np.testing.assert_allclose(
-        spinning.state(2.0).rotation,
-        exp_so3(2.0 * spinning.angular_velocity) @ spinning.orientation,
-        atol=1e-15,
-    )
+
+
+@pytest.mark.parametrize("name", ["constant_velocity", "constant_angular_velocity"])
+def test_spin_is_the_exponential_map(name):
+    motion = MOTIONS[name]
+    for t in (-3.0, -1e-7, 0.0, 1e-12, 0.4, 2.0, 50.0):
+        np.testing.assert_allclose(
+            motion.state(t).rotation,
+            exp_so3(motion.angular_velocity * t) @ motion.orientation,
+            atol=1e-13,
+        )

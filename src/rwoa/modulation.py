@@ -165,7 +165,8 @@ def _stack_rows(obstacles: Sequence[Obstacle]) -> np.ndarray:
     """
     if not obstacles:
         return _NO_PARAMETERS
-    joined = b"".join([o.kernel_row for o in obstacles])  # (26,) C-contiguous float64 rows
+    rows = [o.kernel_row for o in obstacles]  # (26,) C-contiguous float64 each
+    joined = b"".join(rows)  # type: ignore[arg-type]  # ndarrays are buffers
     return np.frombuffer(joined).reshape(len(obstacles), _kernels.ROW_SIZE)
 
 
@@ -192,7 +193,7 @@ def _parameters(obstacles: Sequence[Obstacle] | PackedObstacles) -> np.ndarray:
     if kind is list or kind is tuple:
         rows = [o.kernel_row for o in obstacles if isinstance(o, Obstacle)]
         if rows and len(rows) == len(obstacles):
-            joined = b"".join(rows)  # as in _stack_rows
+            joined = b"".join(rows)  # type: ignore[arg-type]  # as in _stack_rows
             return np.frombuffer(joined).reshape(len(rows), _kernels.ROW_SIZE)
     if isinstance(obstacles, PackedObstacles):
         return obstacles.parameters

@@ -18,6 +18,7 @@ place (the row would not follow).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, NamedTuple, Protocol, runtime_checkable
 
@@ -25,7 +26,7 @@ import numpy as np
 
 from rwoa._validate import finite_array, points, positive_scalar
 from rwoa.errors import InvalidInput
-from rwoa.rotations import as_rotation_matrix, exp_so3, matrix_to_quat_wxyz
+from rwoa.rotations import as_rotation_matrix, matrix_to_quat_wxyz, skew
 
 _POSE_SIZE = 18  # kernel_row[:18] is the pose and velocity, kernel_row[18:] the shape
 
@@ -184,15 +185,14 @@ class Obstacle:
         """A copy at a new pose and velocity. Inputs are trusted (used by motion models
         in hot loops): ``rotation`` must be a proper rotation matrix. Its ``orientation``
         is converted from ``rotation`` only when first read."""
-        center = np.asarray(center, dtype=float)
-        rotation = np.asarray(rotation, dtype=float)
-        linear_velocity = np.asarray(linear_velocity, dtype=float)
-        angular_velocity = np.asarray(angular_velocity, dtype=float)
-        row = np.concatenate(
-            (center, rotation, linear_velocity, angular_velocity, self.kernel_row[_POSE_SIZE:]),
-            axis=None,
-        )
-        row.flags.writeable = False
+        center = np.ascontiguousarray(center, dtype=float)
+        rotation = np.ascontiguousarray(rotation, dtype=float)
+        linear_velocity = np.ascontiguousarray(linear_velocity, dtype=float)
+        angular_velocity = np.ascontiguousarray(angular_velocity, dtype=float)
+        # the C-contiguous float64 parts joined as bytes: a third of np.concatenate's cost,
+        # and read-only
+        parts = (center, rotation, linear_velocity, angular_velocity, self.kernel_row[_POSE_SIZE:])
+        row = np.frombuffer(b"".join(parts))  # type: ignore[arg-type]
         new = object.__new__(Obstacle)
         new.__dict__.update(
             center=center,
@@ -231,6 +231,32 @@ class Motion(Protocol):
 _ZERO3 = np.zeros(3)
 
 
+class _Spin(NamedTuple):
+    """A constant world-frame spin ``R(t) = exp([w] t) R0``, by Rodrigues' formula with
+    its two matrix products done once: ``R0 + sin(|w| t) K R0 + (1 - cos(|w| t)) K^2 R0``,
+    ``K = [w / |w|]`` (four small array operations a step instead of exp_so3's dozen)."""
+
+    rate: float  # |w| [rad/s]
+    first: np.ndarray  # (3, 3) K R0
+    second: np.ndarray  # (3, 3) K^2 R0
+
+    @staticmethod
+    def of(angular_velocity: np.ndarray, orientation: np.ndarray) -> _Spin | None:
+        """None without spin (then R(t) = R0)."""
+        rate = float(np.linalg.norm(angular_velocity))
+        if rate == 0.0:
+            return None
+        axis = skew(angular_velocity / rate)
+        first = axis @ orientation
+        return _Spin(rate, first, axis @ first)
+
+    def rotation(self, orientation: np.ndarray, t: float) -> np.ndarray:
+        angle = self.rate * t
+        half = math.sin(0.5 * angle)
+        # 1 - cos = 2 sin^2(angle / 2), without cancellation at small angles
+        return orientation + math.sin(angle) * self.first + (2.0 * half * half) * self.second
+
+
 @dataclass(frozen=True)
 class Static:
     """An obstacle that does not move."""
@@ -254,7 +280,7 @@ class ConstantVelocity:
     velocity: np.ndarray
     angular_velocity: np.ndarray = (0.0, 0.0, 0.0)  # type: ignore[assignment]
     orientation: np.ndarray = (1.0, 0.0, 0.0, 0.0)  # type: ignore[assignment]
-    _spinning: bool = field(init=False, repr=False, compare=False)  # derived: w != 0
+    _spin: _Spin | None = field(init=False, repr=False, compare=False)  # derived
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _vector3("start", self.start))
@@ -263,12 +289,12 @@ class ConstantVelocity:
             self, "angular_velocity", _vector3("angular_velocity", self.angular_velocity)
         )
         object.__setattr__(self, "orientation", as_rotation_matrix(self.orientation))
-        object.__setattr__(self, "_spinning", bool(np.any(self.angular_velocity)))
+        object.__setattr__(self, "_spin", _Spin.of(self.angular_velocity, self.orientation))
 
     def state(self, t: float) -> MotionState:
         rotation = self.orientation
-        if self._spinning:
-            rotation = exp_so3(self.angular_velocity * t) @ rotation
+        if self._spin is not None:
+            rotation = self._spin.rotation(rotation, t)
         return MotionState(
             self.start + self.velocity * t, rotation, self.velocity, self.angular_velocity
         )
@@ -281,7 +307,7 @@ class ConstantAngularVelocity:
     center: np.ndarray
     angular_velocity: np.ndarray
     orientation: np.ndarray = (1.0, 0.0, 0.0, 0.0)  # type: ignore[assignment]
-    _spinning: bool = field(init=False, repr=False, compare=False)  # derived: w != 0
+    _spin: _Spin | None = field(init=False, repr=False, compare=False)  # derived
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "center", _vector3("center", self.center))
@@ -289,12 +315,12 @@ class ConstantAngularVelocity:
             self, "angular_velocity", _vector3("angular_velocity", self.angular_velocity)
         )
         object.__setattr__(self, "orientation", as_rotation_matrix(self.orientation))
-        object.__setattr__(self, "_spinning", bool(np.any(self.angular_velocity)))
+        object.__setattr__(self, "_spin", _Spin.of(self.angular_velocity, self.orientation))
 
     def state(self, t: float) -> MotionState:
         rotation = self.orientation
-        if self._spinning:
-            rotation = exp_so3(self.angular_velocity * t) @ rotation
+        if self._spin is not None:
+            rotation = self._spin.rotation(rotation, t)
         return MotionState(self.center, rotation, _ZERO3, self.angular_velocity)
 
 

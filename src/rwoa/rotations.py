@@ -5,6 +5,8 @@ Pure numpy so that the control math does not depend on a kinematics backend.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from rwoa.errors import InvalidInput
@@ -87,21 +89,32 @@ def exp_so3(rotation_vector: np.ndarray) -> np.ndarray:
 
 
 def log_so3(rotation: np.ndarray) -> np.ndarray:
-    """Rotation matrix -> axis-angle vector [rad] with angle in [0, pi]."""
-    m = np.asarray(rotation, dtype=float)
-    vee = np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])  # 2 sin(a) axis
-    cos_angle = (np.trace(m) - 1.0) / 2.0
+    """Rotation matrix -> axis-angle vector [rad] with angle in [0, pi].
+
+    Plain float arithmetic (it runs every control step; a dozen numpy calls cost more
+    than the math).
+    """
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(rotation, float).tolist()
+    v0, v1, v2 = m21 - m12, m02 - m20, m10 - m01  # 2 sin(a) axis
+    vee_norm = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    cos_angle = (m00 + m11 + m22 - 1.0) / 2.0
     # atan2 keeps full precision near 0 and pi, where arccos of the trace loses half the digits
-    angle = float(np.arctan2(0.5 * np.linalg.norm(vee), cos_angle))
+    angle = math.atan2(0.5 * vee_norm, cos_angle)
     if angle < 1e-6:
-        return 0.5 * vee
-    if np.pi - angle < 1e-2:
+        return np.array([0.5 * v0, 0.5 * v1, 0.5 * v2])
+    if math.pi - angle < 1e-2:
         # Near pi the antisymmetric part vanishes: take the axis from the symmetric part,
         # (R + R^T) / 2 - cos(a) I = (1 - cos(a)) axis axis^T.
-        sym = 0.5 * (m + m.T) - cos_angle * np.eye(3)
-        axis = sym[:, int(np.argmax(np.diag(sym)))]
-        axis = axis / np.linalg.norm(axis)
-        if vee @ axis < 0:
-            axis = -axis
-        return angle * axis
-    return (angle / np.linalg.norm(vee)) * vee
+        sym = [
+            [m00 - cos_angle, 0.5 * (m01 + m10), 0.5 * (m02 + m20)],
+            [0.5 * (m01 + m10), m11 - cos_angle, 0.5 * (m12 + m21)],
+            [0.5 * (m02 + m20), 0.5 * (m12 + m21), m22 - cos_angle],
+        ]
+        i = max(range(3), key=lambda k: sym[k][k])
+        a0, a1, a2 = sym[0][i], sym[1][i], sym[2][i]
+        norm = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        sign = -1.0 if v0 * a0 + v1 * a1 + v2 * a2 < 0 else 1.0
+        scale = sign * angle / norm
+        return np.array([scale * a0, scale * a1, scale * a2])
+    scale = angle / vee_norm
+    return np.array([scale * v0, scale * v1, scale * v2])

@@ -32,7 +32,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from rwoa.control.limits import position_bounds, velocity_scale
+from rwoa.control.limits import outside, position_bounds, velocity_scale
 from rwoa.control.nullspace import (
     cosine_blend,
     damped_pinv,
@@ -266,7 +266,7 @@ class WholeBodyController:
         fixed = np.zeros(robot.dof)
         for _ in range(robot.dof):
             dq = task + null
-            violating = (dq < lo) | (dq > hi)
+            violating = outside(dq, lo, hi)
             if not violating.any():
                 break
             newly = violating & ~saturated
@@ -284,7 +284,7 @@ class WholeBodyController:
             task[free], null[free] = task_free, null_free
         # Scaling toward zero keeps every joint inside [lo, hi] (both contain 0).
         dq = task + null
-        if ((dq < lo) | (dq > hi)).any():
+        if outside(dq, lo, hi).any():
             task, null = np.clip(dq, lo, hi), np.zeros(robot.dof)
         return task, null, saturated
 

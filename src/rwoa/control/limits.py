@@ -13,17 +13,25 @@ from __future__ import annotations
 
 import numpy as np
 
+from rwoa._kernels import _jit
 
-def position_bounds(
-    q: np.ndarray, q_lower: np.ndarray, q_upper: np.ndarray, buffer: float, dt: float
-) -> tuple[np.ndarray, np.ndarray]:
+
+@_jit
+def position_bounds(q, q_lower, q_upper, buffer, dt):  # pragma: no cover - compiled
     """Joint-velocity bounds (lo, hi) [rad/s] that keep ``q + dq dt`` inside the limits."""
     lo = np.minimum((q_lower + buffer - q) / dt, 0.0)
     hi = np.maximum((q_upper - buffer - q) / dt, 0.0)
     return lo, hi
 
 
-def velocity_scale(dq: np.ndarray, dq_max: np.ndarray) -> float:
+@_jit
+def outside(dq, lo, hi):  # pragma: no cover - compiled
+    """Mask of joints whose velocity is outside [lo, hi]."""
+    return (dq < lo) | (dq > hi)
+
+
+@_jit
+def velocity_scale(dq, dq_max):  # pragma: no cover - compiled
     """The largest factor ``s <= 1`` with ``|s dq_i| <= dq_max_i`` for every joint."""
-    ratio = float(np.max(np.abs(dq) / dq_max))
+    ratio = np.max(np.abs(dq) / dq_max)
     return 1.0 if ratio <= 1.0 else 1.0 / ratio

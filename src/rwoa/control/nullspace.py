@@ -10,6 +10,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from rwoa._kernels import _jit
+
 
 class DampedInverse(NamedTuple):
     """A damped least-squares inverse of a Jacobian and the damping it used."""
@@ -19,24 +21,36 @@ class DampedInverse(NamedTuple):
     min_singular_value: float  # smallest singular value of J
 
 
+@_jit
+def _damped_pinv(jacobian, max_damping, threshold):  # pragma: no cover - compiled
+    gram = jacobian @ jacobian.T
+    eigenvalues, eigenvectors = np.linalg.eigh(gram)
+    smallest = max(eigenvalues[0], 0.0)
+    lam2 = 0.0
+    if smallest < threshold * threshold:
+        lam2 = (1.0 - smallest / (threshold * threshold)) * max_damping * max_damping
+    m = gram.shape[0]
+    scaled = np.empty_like(eigenvectors)
+    for j in range(m):
+        inverse = 1.0 / max(eigenvalues[j] + lam2, 1e-12)
+        for i in range(m):
+            scaled[i, j] = eigenvectors[i, j] * inverse
+    pinv = jacobian.T @ (scaled @ eigenvectors.T)
+    return pinv, math.sqrt(lam2), math.sqrt(smallest)
+
+
 def damped_pinv(jacobian: np.ndarray, max_damping: float, threshold: float) -> DampedInverse:
     """``J^# = J^T (J J^T + lambda^2 I)^-1`` (Eq 15 with damped least squares).
 
     lambda is 0 while the smallest singular value s_min of J is >= ``threshold`` and grows
     smoothly to ``max_damping`` as s_min -> 0: ``lambda^2 = (1 - (s_min/threshold)^2)
     max_damping^2`` (Nakamura & Hanafusa 1986; Maciejewski & Klein 1988). With
-    ``max_damping = 0`` it is the Moore-Penrose inverse of a full-rank J.
+    ``max_damping = 0`` it is the Moore-Penrose inverse of a full-rank J. Compiled
+    (numba): it runs every control step.
     """
-    gram = jacobian @ jacobian.T  # (m, m)
-    eigenvalues, eigenvectors = np.linalg.eigh(gram)
-    smallest = max(float(eigenvalues[0]), 0.0)
-    if smallest < threshold * threshold:
-        lam2 = (1.0 - smallest / (threshold * threshold)) * max_damping * max_damping
-    else:
-        lam2 = 0.0
-    inverse_eigs = 1.0 / np.maximum(eigenvalues + lam2, 1e-12)
-    pinv = jacobian.T @ ((eigenvectors * inverse_eigs) @ eigenvectors.T)
-    return DampedInverse(pinv, math.sqrt(lam2), math.sqrt(smallest))
+    jacobian = np.ascontiguousarray(jacobian, dtype=np.float64)
+    pinv, damping, smallest = _damped_pinv(jacobian, float(max_damping), float(threshold))
+    return DampedInverse(pinv, damping, smallest)
 
 
 def cosine_blend(distance: float, full_distance: float, zero_distance: float) -> float:
@@ -89,11 +103,27 @@ def nullspace_avoidance(
     using the commanded x_dot makes the critical point's normal speed exactly v0 when
     blend = 1 and damping = 0).
     """
+    return _nullspace_avoidance(
+        pinv,
+        np.ascontiguousarray(jacobian, dtype=np.float64),
+        q_dot_task,
+        np.ascontiguousarray(point_jacobian, dtype=np.float64),
+        normal,
+        float(v0),
+        float(blend),
+        float(damping),
+    )
+
+
+@_jit
+def _nullspace_avoidance(
+    pinv, jacobian, q_dot_task, point_jacobian, normal, v0, blend, damping
+):  # pragma: no cover - compiled
     if blend <= 0.0:
         return np.zeros_like(q_dot_task)
     j_d0 = normal @ point_jacobian  # (n,)
     row = j_d0 - (j_d0 @ pinv) @ jacobian  # J_d0 N, (n,)
-    denominator = float(row @ row) + damping * damping
+    denominator = row @ row + damping * damping
     if denominator < 1e-12:
         return np.zeros_like(q_dot_task)
-    return (blend * (v0 - float(j_d0 @ q_dot_task)) / denominator) * row
+    return (blend * (v0 - j_d0 @ q_dot_task) / denominator) * row

@@ -139,6 +139,7 @@ def cmd_bench_suite(args) -> int:
         workers=args.workers,
         simulator=args.sim,
         progress=not args.no_progress,
+        quick=args.quick,
     )
     print_report(report)
     return 0
@@ -271,6 +272,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--workers", type=int, default=None, help="parallel workers (default: CPUs)")
     p.add_argument("--sim", choices=("mujoco", "kinematic"), default="mujoco", help="simulator")
+    p.add_argument("--quick", action="store_true", help="short episodes (3 s), as in CI")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.set_defaults(func=cmd_bench_suite)
 

@@ -262,7 +262,10 @@ class WholeBodyController:
         """
         robot, p = self.robot, self.params
         lo, hi = position_bounds(q, robot.q_lower, robot.q_upper, p.position_limit_buffer, dt)
+        violating = outside(task + null, lo, hi)
         saturated = np.zeros(robot.dof, dtype=bool)
+        if not violating.any():  # the common case: nothing to saturate
+            return task, null, saturated
         fixed = np.zeros(robot.dof)
         for _ in range(robot.dof):
             dq = task + null

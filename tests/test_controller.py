@@ -163,3 +163,14 @@ def test_bad_input(panda, ds):
         ControllerParams.from_dict({"gain": 1.0})
     with pytest.raises(InvalidInput, match="limit_mode"):
         ControllerParams(limit_mode="clip")
+
+
+def test_peer_parameters_are_validated():
+    from rwoa.control.peers import PotentialFieldParams, VelocityDamperParams
+
+    with pytest.raises(InvalidInput, match="gain"):
+        PotentialFieldParams(gain=-1.0)
+    with pytest.raises(InvalidInput, match="slack_weight"):
+        VelocityDamperParams(slack_weight=0.0)
+    with pytest.raises(InvalidInput, match="stop_distance"):
+        VelocityDamperParams(stop_distance=0.3, influence_distance=0.2)

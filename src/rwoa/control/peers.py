@@ -29,6 +29,14 @@ from rwoa.control.params import ControllerParams
 from rwoa.errors import InvalidInput
 
 
+def _require_positive(params, names) -> None:
+    """Raise InvalidInput for the first field in ``names`` that is not a finite number > 0."""
+    for name in names:
+        value = getattr(params, name)
+        if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
+            raise InvalidInput(name, value, "a finite number > 0")
+
+
 @dataclass(frozen=True)
 class PotentialFieldParams:
     """Khatib's FIRAS repulsion."""
@@ -43,10 +51,7 @@ class PotentialFieldParams:
     """Distances below this [m] (incl. penetration) are taken as this."""
 
     def __post_init__(self) -> None:
-        for name in ("influence_distance", "gain", "max_repulsion", "min_distance"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
-                raise InvalidInput(name, value, "a finite number > 0")
+        _require_positive(self, ("influence_distance", "gain", "max_repulsion", "min_distance"))
 
 
 @dataclass(frozen=True)
@@ -69,10 +74,7 @@ class VelocityDamperParams:
     def __post_init__(self) -> None:
         if not 0 <= self.stop_distance < self.influence_distance:
             raise InvalidInput("stop_distance", self.stop_distance, "0 <= d_s < d_i")
-        for name in ("damper_gain", "joint_weight", "slack_weight"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
-                raise InvalidInput(name, value, "a finite number > 0")
+        _require_positive(self, ("damper_gain", "joint_weight", "slack_weight"))
 
 
 class PotentialFieldController(WholeBodyController):

@@ -45,7 +45,7 @@ def benchmark_obstacles(robot, q0: np.ndarray, count: int, seed: int) -> list[Mo
         frequency = 0.5
         amplitude = rng.normal(size=3)
         amplitude *= speed / (2 * np.pi * frequency * np.linalg.norm(amplitude))
-        shape = Obstacle(center=center, axes=[radius] * 3, margin=1.3)
+        shape = Obstacle(center=center, axes=np.full(3, radius), margin=1.3)
         moving.append(MovingObstacle(shape, Sinusoid(center, amplitude, frequency)))
     return moving
 

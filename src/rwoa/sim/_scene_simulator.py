@@ -110,7 +110,7 @@ class SceneSimulator:
             ("ee_points", self._clearance.ee_points),
             ("body_points", self._clearance.body_points),
         ):
-            self._samples[key].append(value)
+            self._samples[key].append(np.asarray(value))
 
     # --- Simulator protocol ---------------------------------------------------------
     def reset(self, q0: np.ndarray) -> SimState:

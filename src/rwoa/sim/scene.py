@@ -169,7 +169,7 @@ def _classify(robot, prepared: PreparedUrdf, ee_body: str) -> list[tuple[str, st
     ee_links = getattr(robot, "ee_links", None)
     ee_set = set(ee_links) if ee_links else _subtree(prepared, ee_body)
     body_links = getattr(robot, "body_links", None)
-    body_set = set(body_links) if body_links else None
+    body_links_set = set(body_links) if body_links else None
     chosen = []
     for link, names in prepared.link_geometries.items():
         for name in names:
@@ -177,7 +177,7 @@ def _classify(robot, prepared: PreparedUrdf, ee_body: str) -> list[tuple[str, st
                 continue
             if link in ee_set or name in ee_set:
                 chosen.append((link, name, True))
-            elif body_set is None or link in body_set or name in body_set:
+            elif body_links_set is None or link in body_links_set or name in body_links_set:
                 chosen.append((link, name, False))
     return chosen
 

@@ -200,7 +200,7 @@ def prepare_urdf(
             link.remove(visual)
         collisions = link.findall("collision")
         if collisions:
-            name = link.get("name")
+            name = link.get("name", "")
             link_geometries[name] = tuple(f"{name}_{k}" for k in range(len(collisions)))
         for mesh in link.iter("mesh"):
             path = resolve_mesh_path(mesh.get("filename", ""), urdf_path.parent, package_dirs)
@@ -213,14 +213,19 @@ def prepare_urdf(
             mesh.set("filename", str(path))
 
     controlled = tuple(joint_names)
-    parent_link: dict[str, str | None] = {link.get("name"): None for link in root.findall("link")}
+    parent_link: dict[str, str | None] = {
+        link.get("name", ""): None for link in root.findall("link")
+    }
     joint_child: dict[str, str] = {}
-    locked_values: dict[str, float] = {}
+    locked_values: dict[str, float | list[float]] = {}
     found: set[str] = set()
     for joint in root.findall("joint"):
-        name, kind = joint.get("name"), joint.get("type")
-        child = joint.find("child").get("link")
-        parent_link[child] = joint.find("parent").get("link")
+        name, kind = joint.get("name", ""), joint.get("type", "")
+        child_element, parent_element = joint.find("child"), joint.find("parent")
+        if child_element is None or parent_element is None:
+            raise InvalidInput(f"joint {name!r}", "no parent or child", "a URDF joint with both")
+        child = child_element.get("link", "")
+        parent_link[child] = parent_element.get("link")
         joint_child[name] = child
         if kind in ("floating", "planar"):
             raise InvalidInput(f"joint {name!r}", kind, "revolute, continuous, prismatic or fixed")

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -125,7 +126,7 @@ def plot_episode(
 
 
 def plot_comparison(
-    episodes: Mapping[str, object],
+    episodes: Mapping[str, Any],
     path: str | Path,
     *,
     d_m: float | None = None,

@@ -927,3 +927,12 @@ def test_trajectory_around_a_moving_rotating_obstacle(speed):
         assert smallest >= 1.0 - 1e-2
         assert smallest < 1.3  # it did come close
         np.testing.assert_allclose(x, attractor, atol=0.05)
+
+
+def test_top_level_names():
+    import rwoa
+
+    assert rwoa.modulated_velocity is modulated_velocity
+    assert rwoa.modulated_velocity_batch is modulated_velocity_batch
+    with pytest.raises(AttributeError):
+        rwoa.no_such_name  # noqa: B018

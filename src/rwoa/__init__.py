@@ -14,6 +14,19 @@ from rwoa.obstacles import (
 
 __version__ = "0.1.0"
 
+_LAZY = {"modulated_velocity", "modulated_velocity_batch"}
+
+
+def __getattr__(name: str):
+    """``rwoa.modulated_velocity`` and ``rwoa.modulated_velocity_batch``, imported on first
+    use so that ``import rwoa`` does not load numba (about 0.5 s)."""
+    if name in _LAZY:
+        from rwoa import modulation
+
+        return getattr(modulation, name)
+    raise AttributeError(f"module 'rwoa' has no attribute {name!r}")
+
+
 __all__ = [
     "CallableDS",
     "ConstantAngularVelocity",
@@ -27,4 +40,6 @@ __all__ = [
     "Sinusoid",
     "Static",
     "Waypoints",
+    "modulated_velocity",
+    "modulated_velocity_batch",
 ]

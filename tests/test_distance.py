@@ -251,7 +251,7 @@ def test_critical_points_are_the_minimum_over_pairs(panda, talos):
     for robot in (panda, talos):
         for _ in range(8):
             q, obstacles = scene(robot, rng)
-            state = robot.evaluate(q, obstacles, 0.3)  # branch and bound
+            state = robot.evaluate_exact(q, obstacles, 0.3)  # branch and bound (coal)
             with_pairs = robot.evaluate(q, obstacles, 0.3, pairs=True)  # minima of all pairs
             pairs = robot.pair_distances(q, obstacles, 0.3)
             assert state.pairs is None and len(with_pairs.pairs) == len(pairs)
@@ -340,8 +340,10 @@ def test_identical_obstacle_shapes_share_a_coal_shape_but_not_a_pose(panda):
     both = panda.clearance(q, [one, two])
     assert both.body_per_obstacle[0] == panda.clearance(q, [one]).body
     assert both.body_per_obstacle[1] == panda.clearance(q, [two]).body
-    state = panda.evaluate(q, [one, two], 0.5)
+    state = panda.evaluate_exact(q, [one, two], 0.5)
     assert state.body.distance == min(both.body_per_obstacle)
+    compiled = panda.evaluate(q, [one, two], 0.5)  # GJK of its own: equal to tolerance
+    assert abs(compiled.body.distance - min(both.body_per_obstacle)) < 1e-7
 
 
 def test_closest_pairs(panda):
@@ -375,9 +377,9 @@ def test_many_distinct_shapes_keep_results_exact():
         for i in range(distance._MAX_SLOTS + 6)
     ]
     for obstacle in many:
-        robot.evaluate(q, [obstacle], 0.5)
+        robot.evaluate_exact(q, [obstacle], 0.5)
     # All at once, in one step (more than the pool's cap).
-    state = robot.evaluate(q, many, 0.5)
+    state = robot.evaluate_exact(q, many, 0.5)
     expected = min(p.distance for p in fresh.pair_distances(q, many) if p.link in robot.body_links)
     assert state.body.distance == expected
     assert robot.clearance(q, many[:3]).body == fresh.clearance(q, many[:3]).body

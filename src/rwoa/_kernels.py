@@ -18,6 +18,8 @@ obstacle in the order of the product of Eq 10 (``rwoa.Obstacle.kernel_row``):
             21:24  powers p (Eq 5), integers stored as floats
                24  reactivity sigma (Eq 8)
                25  smoothing rho (Eq 11)
+           26:29  true semi-axes a [m] (no margin; for the distance queries of
+                  rwoa.robot, not used here)
 
 The layout is written out here (not imported) on purpose: numba's disk cache notices
 changes to this file only.
@@ -39,7 +41,8 @@ SCALED_AXES = 18
 POWERS = 21
 REACTIVITY = 24
 SMOOTHING = 25
-ROW_SIZE = 26
+TRUE_AXES = 26
+ROW_SIZE = 29
 
 GAMMA_MAX = 1e250  # Gamma is clamped here far away so that Eq 9 never meets inf / inf
 _NORMAL_MIN = 1e-150  # unnormalized normals outside (_NORMAL_MIN, _NORMAL_MAX) are

@@ -43,7 +43,7 @@ Two implementations follow these rules and are tested against each other:
 
 * compiled kernels (:mod:`rwoa._kernels`, numba) that loop over the obstacles with scalar
   math, for :func:`modulated_velocity` (every control step) and
-  :func:`modulated_velocity_batch`. They take the obstacles as one ``(N, 26)`` array, a
+  :func:`modulated_velocity_batch`. They take the obstacles as one ``(N, 29)`` array, a
   row per snapshot (``rwoa.Obstacle.kernel_row``, built with the snapshot), so a list of
   snapshots is packed by one array call. They compile on first use (seconds; then
   cached on disk, so later processes load them in a fraction of a second): call
@@ -87,7 +87,7 @@ class PackedObstacles(NamedTuple):
     or derived from it for the vectorized reference, and hold no other information.
     """
 
-    parameters: np.ndarray  # (N, 26) one Obstacle.kernel_row per obstacle (rwoa._kernels)
+    parameters: np.ndarray  # (N, 29) one Obstacle.kernel_row per obstacle (rwoa._kernels)
     centers: np.ndarray  # (N, 3) [m], world frame
     rotations: np.ndarray  # (N, 3, 3) world <- obstacle
     scaled_axes: np.ndarray  # (N, 3) [m] eta * a: semi-axes of the margin surface Gamma = 1
@@ -107,7 +107,7 @@ class PackedObstacles(NamedTuple):
 
 
 def _pack_arrays(parameters: np.ndarray) -> PackedObstacles:
-    """Derive the reference's arrays from the (N, 26) rows."""
+    """Derive the reference's arrays from the (N, 29) rows."""
     n = len(parameters)
     centers = parameters[:, _kernels.CENTER : _kernels.CENTER + 3]
     rotations = parameters[:, _kernels.ROTATION : _kernels.ROTATION + 9].reshape(n, 3, 3)
@@ -157,7 +157,7 @@ def _pack_arrays(parameters: np.ndarray) -> PackedObstacles:
 
 
 def _stack_rows(obstacles: Sequence[Obstacle]) -> np.ndarray:
-    """(N, 26) read-only parameter rows of snapshots that are known to be rwoa.Obstacle.
+    """(N, 29) read-only parameter rows of snapshots that are known to be rwoa.Obstacle.
 
     The rows are joined as bytes: one C call, several times faster than np.array or
     np.concatenate on a list of small arrays. Read-only, like every parameter array given
@@ -165,7 +165,7 @@ def _stack_rows(obstacles: Sequence[Obstacle]) -> np.ndarray:
     """
     if not obstacles:
         return _NO_PARAMETERS
-    rows = [o.kernel_row for o in obstacles]  # (26,) C-contiguous float64 each
+    rows = [o.kernel_row for o in obstacles]  # (29,) C-contiguous float64 each
     joined = b"".join(rows)  # type: ignore[arg-type]  # ndarrays are buffers
     return np.frombuffer(joined).reshape(len(obstacles), _kernels.ROW_SIZE)
 
@@ -188,7 +188,7 @@ def _checked_obstacles(obstacles) -> tuple[Obstacle, ...]:
 
 
 def _parameters(obstacles: Sequence[Obstacle] | PackedObstacles) -> np.ndarray:
-    """The kernels' (N, 26) input; for a list or tuple of snapshots a few C calls."""
+    """The kernels' (N, 29) input; for a list or tuple of snapshots a few C calls."""
     kind = type(obstacles)
     if kind is list or kind is tuple:
         rows = [o.kernel_row for o in obstacles if isinstance(o, Obstacle)]

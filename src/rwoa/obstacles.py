@@ -60,8 +60,10 @@ class Obstacle:
         reactivity: ``sigma > 0`` (Eq 8).
         smoothing: ``rho > 0`` (Eq 11).
         rotation: ``R`` (world <- obstacle) of ``orientation``, (3, 3); derived.
-        kernel_row: All of the above as one read-only float64 row (26,) in the layout of
+        kernel_row: All of the above as one read-only float64 row (29,) in the layout of
             :mod:`rwoa._kernels` (module docstring); derived.
+        shape_key: ``(axes, powers)`` as bytes, a hashable key of the true shape (for
+            caches of shape data); derived.
     """
 
     center: np.ndarray
@@ -76,6 +78,7 @@ class Obstacle:
     smoothing: float = 1.0
     rotation: np.ndarray = field(init=False, repr=False, compare=False)
     kernel_row: np.ndarray = field(init=False, repr=False, compare=False)
+    shape_key: tuple[bytes, bytes] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -110,11 +113,13 @@ class Obstacle:
                 axes * margin,
                 self.powers,
                 (self.reactivity, self.smoothing),
+                axes,
             ),
             axis=None,
         )
         row.flags.writeable = False
         set_(self, "kernel_row", row)
+        set_(self, "shape_key", (axes.tobytes(), self.powers.tobytes()))
 
     if not TYPE_CHECKING:  # hidden from type checkers, which would accept any attribute
 
@@ -205,6 +210,7 @@ class Obstacle:
             reactivity=self.reactivity,
             smoothing=self.smoothing,
             kernel_row=row,
+            shape_key=self.shape_key,
         )
         return new
 

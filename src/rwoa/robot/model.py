@@ -35,9 +35,13 @@ import pinocchio as pin
 
 from rwoa._validate import finite_array, positive_scalar
 from rwoa.errors import InvalidInput
+from rwoa.robot import _compiled
+from rwoa.robot._fast import FastEvaluator
 from rwoa.robot.distance import BODY, EE, DistanceEngine, PairDistance, build_collision_shapes
 
 _EE_FRAME = "rwoa_ee"
+_FLOAT64 = np.dtype(np.float64)
+_new_tuple = tuple.__new__  # builds a NamedTuple without its Python-level __new__
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _WORLD = pin.ReferenceFrame.WORLD
 
@@ -165,6 +169,25 @@ class RobotModel:
         shapes = build_collision_shapes(model, collision_model, portion_of_link, merge_capsules)
         self._distances = DistanceEngine(model, shapes, mesh_tolerance)
         self._data = model.createData()
+        # the compiled evaluation (None for joint or shape types it does not handle)
+        self._fast = (
+            FastEvaluator.build(model, self._ee_id, self._distances) if self.dof >= 3 else None
+        )
+        self.compiled = self._fast is not None
+        self._q_shape = (self.dof,)
+        C = _compiled
+        self._record_slices = tuple(
+            (
+                (record + C.SCALARS, C.SHAPE),
+                (record + C.ROBOT_POINT, slice(0, 3)),
+                (record + C.OBSTACLE_POINT, slice(0, 3)),
+                (record + C.NORMAL, slice(0, 3)),
+                (record + C.SCALARS, C.DISTANCE),
+                (record + C.SCALARS, C.OBSTACLE),
+                slice(C.OUT_POINT_JACOBIAN + 3 * portion, C.OUT_POINT_JACOBIAN + 3 * portion + 3),
+            )
+            for portion, record in enumerate((C.OUT_RECORDS, C.OUT_RECORDS + C.RECORD_ROWS))
+        )
         self._joint_of_link = {
             f.name: int(f.parentJoint) for f in model.frames if f.type == pin.FrameType.BODY
         }
@@ -175,6 +198,7 @@ class RobotModel:
             n for s in shapes if s.portion == BODY for n in s.geometry_names
         )
         self.collision_shapes = tuple(s.name for s in shapes)
+        self._shape_names = tuple((s.link, s.name) for s in shapes)
 
     # --- construction -------------------------------------------------------------------
     @classmethod
@@ -412,6 +436,60 @@ class RobotModel:
             pairs: Also return every (shape, obstacle) pair within ``influence_distance``,
                 each with its point Jacobian (for controllers that use several points).
         """
+        if not influence_distance >= 0.0:
+            raise InvalidInput("influence_distance", influence_distance, "a distance >= 0 [m]")
+        fast = self._fast
+        if (
+            fast is not None
+            and not pairs
+            and type(q) is np.ndarray
+            and q.dtype is _FLOAT64
+            and q.shape == self._q_shape
+        ):  # the compiled path checks that q is finite
+            out = fast(q, obstacles, float(influence_distance))
+            if out.item(_compiled.OUT_STATUS, 0) == _compiled.FOUND:
+                return self._state(out)
+        return self.evaluate_exact(q, obstacles, influence_distance, pairs)
+
+    def _state(self, out: np.ndarray) -> KinematicState:
+        """KinematicState from the compiled kernel's output (views into it)."""
+        found: list[CriticalPoint | None] = [None, None]
+        for portion, (shape, robot, obstacle, normal, distance, index, jacobian) in enumerate(
+            self._record_slices
+        ):
+            shape_index = int(out.item(shape))
+            if shape_index >= 0:
+                link, name = self._shape_names[shape_index]
+                found[portion] = _new_tuple(
+                    CriticalPoint,
+                    (
+                        out.item(distance),
+                        out[robot],
+                        out[obstacle],
+                        out[normal],
+                        link,
+                        name,
+                        int(out.item(index)),
+                        out[jacobian],
+                    ),
+                )
+        return _new_tuple(
+            KinematicState,
+            (
+                out[_compiled.OUT_EE_POSITION, :3],
+                out[_compiled.OUT_EE_ROTATION : _compiled.OUT_EE_ROTATION + 3, :3],
+                out[:6],
+                found[0],
+                found[1],
+                None,
+            ),
+        )
+
+    def evaluate_exact(
+        self, q, obstacles: Sequence, influence_distance: float, pairs: bool = False
+    ) -> KinematicState:
+        """:meth:`evaluate` with Pinocchio and coal only (no compiled kernel): the
+        reference the compiled path is tested against, and its fallback."""
         q = self.check_q(q)
         if not influence_distance >= 0.0:
             raise InvalidInput("influence_distance", influence_distance, "a distance >= 0 [m]")

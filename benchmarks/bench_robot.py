@@ -5,8 +5,9 @@ p = 2 superquadric), 3 of them within 0.3 m of the arm and the others farther th
 0.35 m. One call = FK + EE pose and Jacobian + broad phase + exact distances + both
 critical points with their Jacobians. The configuration moves along a small joint-space
 loop (+-0.05 rad) so that no call repeats the previous one. Cases: the 10-obstacle scene,
-its 2 nearest obstacles (the paper's setting), no obstacles (kinematics only), and the
-10-obstacle scene with every near pair and its Jacobian (for APF/QP controllers).
+its 2 nearest obstacles (the paper's setting), no obstacles (kinematics only), the
+10-obstacle scene on the Pinocchio + coal path (``evaluate_exact``, the compiled path's
+reference), and with every near pair and its Jacobian (for APF/QP controllers).
 
     python benchmarks/bench_robot.py --calls 5000 --json bench_robot.json
     python benchmarks/bench_robot.py --compare old.json new.json
@@ -100,6 +101,9 @@ def run(calls: int, warmup: int, influence: float, seed: int) -> dict:
         ),
         "evaluate_no_obstacles": _summary(
             _time(lambda q: robot.evaluate(q, [], influence), qs, calls, warmup)
+        ),
+        "evaluate_exact": _summary(  # the Pinocchio + coal path (the reference)
+            _time(lambda q: robot.evaluate_exact(q, obstacles, influence), qs, calls, warmup)
         ),
         "evaluate_with_pairs": _summary(
             _time(lambda q: robot.evaluate(q, obstacles, influence, pairs=True), qs, calls, warmup)

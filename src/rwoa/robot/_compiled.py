@@ -453,6 +453,14 @@ def _pose(world, joint, placement, out):
         )
 
 
+@_inlined
+def _all_finite(values):
+    for value in values.flat:
+        if not math.isfinite(value):
+            return False
+    return True
+
+
 # --- the step --------------------------------------------------------------------------
 @_jit
 def evaluate(
@@ -467,7 +475,7 @@ def evaluate(
     n = q.shape[0]
     out = np.zeros((OUT_ROWS, n))
     out[OUT_STATUS, 0] = FOUND
-    if not np.isfinite(q).all() or not np.isfinite(rows).all():
+    if not _all_finite(q) or not _all_finite(rows):
         out[OUT_STATUS, 0] = NOT_FINITE
         return out
     for portion in range(2):
@@ -514,7 +522,19 @@ def evaluate(
             d0, d1, d2 = x0 - rows[k, 0], x1 - rows[k, 1], x2 - rows[k, 2]
             gap = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
             bounds[g * count + k] = gap - groups[g, GROUP_RADIUS] - obstacle_radius[k]
-    order = np.argsort(bounds, kind="mergesort")
+    # the candidates within reach, by increasing bound (ties by index: a stable sort)
+    order = np.empty(group_count * count, np.int64)
+    candidates = 0
+    for index in range(group_count * count):
+        bound = bounds[index]
+        if bound > influence:
+            continue
+        slot = candidates
+        while slot > 0 and bounds[order[slot - 1]] > bound:
+            order[slot] = order[slot - 1]
+            slot -= 1
+        order[slot] = index
+        candidates += 1
 
     shape_count = shapes.shape[0]
     poses = np.empty((shape_count, 4, 3))  # world poses of the shapes, when first needed
@@ -528,10 +548,9 @@ def evaluate(
     points = np.empty(6)
     simplex = np.empty((4, 10))
     best = np.array([np.inf, np.inf])
-    for index in order:
+    for position in range(candidates):
+        index = order[position]
         bound = bounds[index]
-        if bound > influence:
-            break
         g = index // count
         k = index - g * count
         portion = int(groups[g, GROUP_PORTION])

@@ -17,7 +17,9 @@ from rwoa.robot import load_robot
 from rwoa.robot._fast import FastEvaluator, hull_of
 from rwoa.rotations import as_rotation_matrix
 
-DISTANCE_TOLERANCE = 1e-7  # [m] GJK stops on a 1e-9 m duality gap, both here and in coal
+DISTANCE_TOLERANCE = 1e-6  # [m] both GJKs stop on a 1e-9 m duality gap; coal on hulls is
+# seen up to 1e-7 m above the compiled distance (which, a point of the Minkowski
+# difference, is never below the true one)
 POINT_TOLERANCE = 2e-4  # [m] witness points converge as the square root of the gap
 
 
@@ -261,3 +263,23 @@ def test_models_with_other_joint_types_keep_the_exact_path():
     model = pin.Model()
     model.addJoint(0, pin.JointModelRUBZ(), pin.SE3.Identity(), "continuous")
     assert FastEvaluator.build(model, 0, engine=None) is None
+
+
+@pytest.mark.parametrize("name", ["panda", "talos"])
+def test_compiled_pairs_match_pinocchio_and_coal(name, panda, talos):
+    robot = {"panda": panda, "talos": talos}[name]
+    rng = np.random.default_rng(8)
+    total = 0
+    for _ in range(12):
+        q, obstacles = scene(robot, rng)
+        mine = robot.evaluate(q, obstacles, 0.3, pairs=True)
+        exact = robot.evaluate_exact(q, obstacles, 0.3, pairs=True)
+        assert [(p.geometry, p.obstacle_index) for p in mine.pairs] == [
+            (p.geometry, p.obstacle_index) for p in exact.pairs
+        ]
+        for pair, other in zip(mine.pairs, exact.pairs, strict=True):
+            assert_same_point(robot, q, pair, other)
+        assert_same_point(robot, q, mine.body, exact.body)
+        assert_same_point(robot, q, mine.ee, exact.ee)
+        total += len(mine.pairs)
+    assert total >= 100

@@ -87,6 +87,7 @@ OUT_RECORDS = 16  # two records of RECORD_ROWS rows (body, EE), columns 0:3:
 ROBOT_POINT, OBSTACLE_POINT, NORMAL, SCALARS = 0, 1, 2, 3  # row offsets in a record
 DISTANCE, SHAPE, OBSTACLE = 0, 1, 2  # columns of its SCALARS row; SHAPE -1: none in reach
 RECORD_ROWS = 4
+PAIR_COLUMNS = 3 * RECORD_ROWS  # a pair of evaluate_pairs: its record rows, flattened
 OUT_STATUS = 24  # column 0
 OUT_ROWS = 25
 
@@ -462,24 +463,15 @@ def _all_finite(values):
 
 
 # --- the step --------------------------------------------------------------------------
-@_jit
-def evaluate(
-    q, joints, joint_info, ee, ee_joint, shapes, groups, members, vertices, graph,
-    rows, obstacle_mesh, obstacle_vertices, obstacle_graph, influence,
-):  # pragma: no cover - compiled  # fmt: skip
-    """One control step's evaluation; see the module docstring for the tables.
-
-    Returns one (OUT_ROWS, n) array, laid out as the OUT_ constants say (one array to
-    box is several µs cheaper than eight); its status is ``FOUND`` or ``NEEDS_EXACT``.
-    """
+@_inlined
+def _begin(q, joints, joint_info, ee, ee_joint, rows, out):
+    """Status, FK and the EE pose and Jacobian into ``out``; returns the joint frames."""
     n = q.shape[0]
-    out = np.zeros((OUT_ROWS, n))
     out[OUT_STATUS, 0] = FOUND
-    if not _all_finite(q) or not _all_finite(rows):
-        out[OUT_STATUS, 0] = NOT_FINITE
-        return out
     for portion in range(2):
         out[OUT_RECORDS + portion * RECORD_ROWS + SCALARS, SHAPE] = -1.0
+    if not _all_finite(q) or not _all_finite(rows):
+        out[OUT_STATUS, 0] = NOT_FINITE
     world = forward_kinematics(q, joints, joint_info)
     pose = np.empty((4, 3))
     _pose(world, ee_joint, ee, pose)
@@ -494,12 +486,14 @@ def evaluate(
         if joint_info[ee_joint, ANCESTORS + i + 1] and not joint_info[i + 1, PRISMATIC]:
             for c in range(3):
                 out[OUT_EE_JACOBIAN + 3 + c, i] = world[i + 1, 4, c]
+    return world
+
+
+@_inlined
+def _broad_phase(world, groups, rows, obstacle_mesh):
+    """Bounding-sphere gaps (G * N, group-major) and the obstacles' bounding radii."""
     count = rows.shape[0]
     group_count = groups.shape[0]
-    if count == 0 or group_count == 0:
-        return out
-
-    # broad phase: gaps between bounding spheres (group-major)
     obstacle_radius = np.empty(count)
     for k in range(count):
         a0, a1, a2 = rows[k, TRUE_AXES], rows[k, TRUE_AXES + 1], rows[k, TRUE_AXES + 2]
@@ -510,11 +504,9 @@ def evaluate(
     bounds = np.empty(group_count * count)
     for g in range(group_count):
         j = int(groups[g, GROUP_JOINT])
-        c0, c1, c2 = (
-            groups[g, GROUP_CENTER],
-            groups[g, GROUP_CENTER + 1],
-            groups[g, GROUP_CENTER + 2],
-        )
+        c0 = groups[g, GROUP_CENTER]
+        c1 = groups[g, GROUP_CENTER + 1]
+        c2 = groups[g, GROUP_CENTER + 2]
         x0 = world[j, 3, 0] + world[j, 0, 0] * c0 + world[j, 0, 1] * c1 + world[j, 0, 2] * c2
         x1 = world[j, 3, 1] + world[j, 1, 0] * c0 + world[j, 1, 1] * c1 + world[j, 1, 2] * c2
         x2 = world[j, 3, 2] + world[j, 2, 0] * c0 + world[j, 2, 1] * c1 + world[j, 2, 2] * c2
@@ -522,6 +514,99 @@ def evaluate(
             d0, d1, d2 = x0 - rows[k, 0], x1 - rows[k, 1], x2 - rows[k, 2]
             gap = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
             bounds[g * count + k] = gap - groups[g, GROUP_RADIUS] - obstacle_radius[k]
+    return bounds, obstacle_radius
+
+
+@_inlined
+def _load_obstacle(rows, obstacle_mesh, k, shape, rotation, position):
+    """Obstacle k as a shape row, rotation and position; returns its first hint."""
+    for c in range(3):
+        position[c] = rows[k, c]
+        for r in range(3):
+            rotation[r, c] = rows[k, 3 + 3 * r + c]
+    if obstacle_mesh[k] < 0:
+        shape[KIND] = ELLIPSOID
+        for c in range(3):
+            shape[SIZE + c] = rows[k, TRUE_AXES + c]
+    else:
+        shape[KIND] = CONVEX
+        shape[FIRST_VERTEX] = obstacle_mesh[k]
+    return max(obstacle_mesh[k], 0)
+
+
+@_inlined
+def _sphere_gap(world, shapes, s, poses, posed, position, radius):
+    """Poses shape s (once per call) and returns the gap between its bounding sphere
+    and an obstacle's (centre ``position``, ``radius``)."""
+    pose = poses[s]
+    if not posed[s]:
+        _pose(
+            world,
+            int(shapes[s, SHAPE_JOINT]),
+            shapes[s, SHAPE_PLACEMENT : SHAPE_PLACEMENT + 12].reshape((4, 3)),
+            pose,
+        )
+        posed[s] = True
+    b0, b1, b2 = (
+        shapes[s, SPHERE_CENTER],
+        shapes[s, SPHERE_CENTER + 1],
+        shapes[s, SPHERE_CENTER + 2],
+    )
+    d0 = pose[3, 0] + pose[0, 0] * b0 + pose[0, 1] * b1 + pose[0, 2] * b2 - position[0]
+    d1 = pose[3, 1] + pose[1, 0] * b0 + pose[1, 1] * b1 + pose[1, 2] * b2 - position[1]
+    d2 = pose[3, 2] + pose[2, 0] * b0 + pose[2, 1] * b1 + pose[2, 2] * b2 - position[2]
+    return math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - shapes[s, SPHERE_RADIUS] - radius
+
+
+@_inlined
+def _write_record(out, row, column, distance, core, inflation, points, s, k):
+    """Distance, robot point, obstacle point, normal, shape and obstacle of one pair at
+    ``out[row:row + 4, column:column + 3]`` (the record layout)."""
+    for c in range(3):
+        normal = (points[c] - points[3 + c]) / core
+        out[row + NORMAL, column + c] = normal
+        out[row + ROBOT_POINT, column + c] = points[c] - inflation * normal
+        out[row + OBSTACLE_POINT, column + c] = points[3 + c]
+    out[row + SCALARS, column + DISTANCE] = distance
+    out[row + SCALARS, column + SHAPE] = s
+    out[row + SCALARS, column + OBSTACLE] = k
+
+
+@_inlined
+def _critical_jacobians(world, joint_info, shapes, out, best, influence):
+    for portion in range(2):
+        record = OUT_RECORDS + portion * RECORD_ROWS
+        if best[portion] <= influence:
+            s = int(out[record + SCALARS, SHAPE])
+            _point_jacobian(
+                world, joint_info, int(shapes[s, SHAPE_JOINT]),
+                out[record + ROBOT_POINT, 0], out[record + ROBOT_POINT, 1],
+                out[record + ROBOT_POINT, 2], out, OUT_POINT_JACOBIAN + 3 * portion,
+            )  # fmt: skip
+        else:
+            out[record + SCALARS, SHAPE] = -1.0
+
+
+@_jit
+def evaluate(
+    q, joints, joint_info, ee, ee_joint, shapes, groups, members, vertices, graph,
+    rows, obstacle_mesh, obstacle_vertices, obstacle_graph, influence,
+):  # pragma: no cover - compiled  # fmt: skip
+    """One control step's evaluation; see the module docstring for the tables.
+
+    Returns one (OUT_ROWS, n) array, laid out as the OUT_ constants say (one array to
+    box is several µs cheaper than eight); its status is ``FOUND``, ``NEEDS_EXACT`` or
+    ``NOT_FINITE``. Critical points by branch and bound: (group, obstacle) candidates in
+    increasing order of their bounding-sphere gap, each queried only while the gap is
+    below the best distance of its portion, so the result is the minimum over all pairs.
+    """
+    out = np.zeros((OUT_ROWS, q.shape[0]))
+    world = _begin(q, joints, joint_info, ee, ee_joint, rows, out)
+    count = rows.shape[0]
+    group_count = groups.shape[0]
+    if count == 0 or group_count == 0 or out[OUT_STATUS, 0] != FOUND:
+        return out
+    bounds, obstacle_radius = _broad_phase(world, groups, rows, obstacle_mesh)
     # the candidates within reach, by increasing bound (ties by index: a stable sort)
     order = np.empty(group_count * count, np.int64)
     candidates = 0
@@ -558,45 +643,15 @@ def evaluate(
             if bound >= best[0] and bound >= best[1]:
                 break
             continue
-        obstacle_p[0], obstacle_p[1], obstacle_p[2] = rows[k, 0], rows[k, 1], rows[k, 2]
-        for r in range(3):
-            for c in range(3):
-                obstacle_r[r, c] = rows[k, 3 + 3 * r + c]
-        if obstacle_mesh[k] < 0:
-            obstacle_shape[KIND] = ELLIPSOID
-            for c in range(3):
-                obstacle_shape[SIZE + c] = rows[k, TRUE_AXES + c]
-        else:
-            obstacle_shape[KIND] = CONVEX
-            obstacle_shape[FIRST_VERTEX] = obstacle_mesh[k]
-        obstacle_hint = max(obstacle_mesh[k], 0)
+        obstacle_hint = _load_obstacle(
+            rows, obstacle_mesh, k, obstacle_shape, obstacle_r, obstacle_p
+        )
         for m in range(1, members[g, 0] + 1):
             s = members[g, m]
+            gap = _sphere_gap(world, shapes, s, poses, posed, obstacle_p, obstacle_radius[k])
+            if gap >= best[portion] or gap > influence:
+                continue  # the shape's own bounding sphere: it cannot beat the best
             pose = poses[s]
-            if not posed[s]:
-                _pose(
-                    world,
-                    int(shapes[s, SHAPE_JOINT]),
-                    shapes[s, SHAPE_PLACEMENT : SHAPE_PLACEMENT + 12].reshape((4, 3)),
-                    pose,
-                )
-                posed[s] = True
-            # the shape's own bounding sphere: skip it if it cannot beat the best
-            b0, b1, b2 = (
-                shapes[s, SPHERE_CENTER],
-                shapes[s, SPHERE_CENTER + 1],
-                shapes[s, SPHERE_CENTER + 2],
-            )
-            d0 = pose[3, 0] + pose[0, 0] * b0 + pose[0, 1] * b1 + pose[0, 2] * b2 - obstacle_p[0]
-            d1 = pose[3, 1] + pose[1, 0] * b0 + pose[1, 1] * b1 + pose[1, 2] * b2 - obstacle_p[1]
-            d2 = pose[3, 2] + pose[2, 0] * b0 + pose[2, 1] * b1 + pose[2, 2] * b2 - obstacle_p[2]
-            sphere_gap = (
-                math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-                - shapes[s, SPHERE_RADIUS]
-                - obstacle_radius[k]
-            )
-            if sphere_gap >= best[portion] or sphere_gap > influence:
-                continue
             core, converged, hints[s], obstacle_hint = gjk(
                 shapes[s], pose[:3], pose[3], vertices, graph, hints[s],
                 obstacle_shape, obstacle_r, obstacle_p, obstacle_vertices, obstacle_graph,
@@ -608,24 +663,97 @@ def evaluate(
             distance = core - shapes[s, INFLATION]
             if distance < best[portion]:
                 best[portion] = distance
-                record = OUT_RECORDS + portion * RECORD_ROWS
+                row = OUT_RECORDS + portion * RECORD_ROWS
+                _write_record(out, row, 0, distance, core, shapes[s, INFLATION], points, s, k)
+    _critical_jacobians(world, joint_info, shapes, out, best, influence)
+    return out
+
+
+@_jit
+def evaluate_pairs(
+    q, joints, joint_info, ee, ee_joint, shapes, groups, members, vertices, graph,
+    rows, obstacle_mesh, obstacle_vertices, obstacle_graph, influence,
+):  # pragma: no cover - compiled  # fmt: skip
+    """:func:`evaluate` plus every (shape, obstacle) pair within ``influence``.
+
+    Returns ``(out, pairs)``: ``out`` as :func:`evaluate` (its critical points are the
+    minima of the pairs) and ``pairs (P, PAIR_COLUMNS + 3 n)``: a pair's record rows
+    (robot point, obstacle point, normal, then distance, shape, obstacle) flattened,
+    then its point Jacobian (3, n) row-major; ordered by obstacle, then shape.
+    """
+    n = q.shape[0]
+    out = np.zeros((OUT_ROWS, n))
+    world = _begin(q, joints, joint_info, ee, ee_joint, rows, out)
+    count = rows.shape[0]
+    group_count = groups.shape[0]
+    shape_count = shapes.shape[0]
+    if count == 0 or group_count == 0 or out[OUT_STATUS, 0] != FOUND:
+        return out, np.zeros((0, PAIR_COLUMNS + 3 * n))
+    bounds, obstacle_radius = _broad_phase(world, groups, rows, obstacle_mesh)
+    poses = np.empty((shape_count, 4, 3))
+    posed = np.zeros(shape_count, np.bool_)
+    hints = np.empty(shape_count, np.int64)
+    for s in range(shape_count):
+        hints[s] = int(shapes[s, FIRST_VERTEX])
+    near = np.zeros(shape_count, np.bool_)
+    portion_of = np.zeros(shape_count, np.int64)
+    obstacle_shape = np.zeros(SHAPE_COLUMNS)
+    obstacle_r = np.empty((3, 3))
+    obstacle_p = np.empty(3)
+    points = np.empty(6)
+    simplex = np.empty((4, 10))
+    best = np.array([np.inf, np.inf])
+    record = np.empty((RECORD_ROWS, 3))
+    pairs = np.empty((count * shape_count, PAIR_COLUMNS + 3 * n))
+    found = 0
+    for k in range(count):
+        any_near = False
+        near[:] = False
+        for g in range(group_count):
+            if bounds[g * count + k] <= influence:
+                for m in range(1, members[g, 0] + 1):
+                    near[members[g, m]] = True
+                    portion_of[members[g, m]] = int(groups[g, GROUP_PORTION])
+                any_near = True
+        if not any_near:
+            continue
+        obstacle_hint = _load_obstacle(
+            rows, obstacle_mesh, k, obstacle_shape, obstacle_r, obstacle_p
+        )
+        for s in range(shape_count):
+            if not near[s]:
+                continue
+            gap = _sphere_gap(world, shapes, s, poses, posed, obstacle_p, obstacle_radius[k])
+            if gap > influence:
+                continue
+            pose = poses[s]
+            core, converged, hints[s], obstacle_hint = gjk(
+                shapes[s], pose[:3], pose[3], vertices, graph, hints[s],
+                obstacle_shape, obstacle_r, obstacle_p, obstacle_vertices, obstacle_graph,
+                obstacle_hint, points, simplex,
+            )  # fmt: skip
+            if not converged or core <= CORE_CONTACT:
+                out[OUT_STATUS, 0] = NEEDS_EXACT
+                return out, pairs[:0]
+            distance = core - shapes[s, INFLATION]
+            if distance > influence:
+                continue
+            _write_record(record, 0, 0, distance, core, shapes[s, INFLATION], points, s, k)
+            pair = pairs[found]
+            for r in range(RECORD_ROWS):
                 for c in range(3):
-                    normal = (points[c] - points[3 + c]) / core
-                    out[record + NORMAL, c] = normal
-                    out[record + ROBOT_POINT, c] = points[c] - shapes[s, INFLATION] * normal
-                    out[record + OBSTACLE_POINT, c] = points[3 + c]
-                out[record + SCALARS, DISTANCE] = distance
-                out[record + SCALARS, SHAPE] = s
-                out[record + SCALARS, OBSTACLE] = k
-    for portion in range(2):
-        record = OUT_RECORDS + portion * RECORD_ROWS
-        if best[portion] <= influence:
-            s = int(out[record + SCALARS, SHAPE])
+                    pair[3 * r + c] = record[r, c]
+            jacobian = pair[PAIR_COLUMNS:].reshape((3, n))
             _point_jacobian(
                 world, joint_info, int(shapes[s, SHAPE_JOINT]),
-                out[record + ROBOT_POINT, 0], out[record + ROBOT_POINT, 1],
-                out[record + ROBOT_POINT, 2], out, OUT_POINT_JACOBIAN + 3 * portion,
+                record[ROBOT_POINT, 0], record[ROBOT_POINT, 1], record[ROBOT_POINT, 2],
+                jacobian, 0,
             )  # fmt: skip
-        else:
-            out[record + SCALARS, SHAPE] = -1.0
-    return out
+            found += 1
+            portion = portion_of[s]
+            if distance < best[portion]:
+                best[portion] = distance
+                row = OUT_RECORDS + portion * RECORD_ROWS
+                _write_record(out, row, 0, distance, core, shapes[s, INFLATION], points, s, k)
+    _critical_jacobians(world, joint_info, shapes, out, best, influence)
+    return out, pairs[:found]

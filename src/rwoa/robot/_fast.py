@@ -198,18 +198,26 @@ class FastEvaluator:
             cached = self._mesh_sets[keys] = cached
         return cached
 
-    def __call__(self, q: np.ndarray, obstacles, influence: float) -> np.ndarray:
-        """The kernel's output (``rwoa.robot._compiled.evaluate``) for snapshots
-        ``obstacles``; its status says whether it holds."""
+    def _inputs(self, obstacles) -> tuple:
+        """The per-step kernel arguments for snapshots ``obstacles``."""
         if not obstacles:
-            return K.evaluate(q, *self.tables, _NO_ROWS, *_NO_MESH, influence)
+            return (_NO_ROWS, *_NO_MESH)
         try:  # two list comprehensions and one C call: several µs under np.array
             rows = [o.kernel_row for o in obstacles]
             keys = tuple([o.shape_key for o in obstacles])
             packed = np.frombuffer(b"".join(rows)).reshape(len(rows), ROW_SIZE)
         except (AttributeError, TypeError, ValueError):
             raise InvalidInput("obstacles", obstacles, "a sequence of rwoa.Obstacle") from None
-        return K.evaluate(q, *self.tables, packed, *self._meshes(obstacles, keys), influence)
+        return (packed, *self._meshes(obstacles, keys))
+
+    def __call__(self, q: np.ndarray, obstacles, influence: float) -> np.ndarray:
+        """The kernel's output (``rwoa.robot._compiled.evaluate``) for snapshots
+        ``obstacles``; its status says whether it holds."""
+        return K.evaluate(q, *self.tables, *self._inputs(obstacles), influence)
+
+    def pairs(self, q: np.ndarray, obstacles, influence: float) -> tuple[np.ndarray, np.ndarray]:
+        """``rwoa.robot._compiled.evaluate_pairs``: the output and every near pair."""
+        return K.evaluate_pairs(q, *self.tables, *self._inputs(obstacles), influence)
 
 
 _NO_ROWS = np.zeros((0, ROW_SIZE))

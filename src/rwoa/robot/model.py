@@ -441,15 +441,42 @@ class RobotModel:
         fast = self._fast
         if (
             fast is not None
-            and not pairs
             and type(q) is np.ndarray
             and q.dtype is _FLOAT64
             and q.shape == self._q_shape
         ):  # the compiled path checks that q is finite
-            out = fast(q, obstacles, float(influence_distance))
-            if out.item(_compiled.OUT_STATUS, 0) == _compiled.FOUND:
-                return self._state(out)
+            if not pairs:
+                out = fast(q, obstacles, float(influence_distance))
+                if out.item(_compiled.OUT_STATUS, 0) == _compiled.FOUND:
+                    return self._state(out)
+            else:
+                out, near = fast.pairs(q, obstacles, float(influence_distance))
+                if out.item(_compiled.OUT_STATUS, 0) == _compiled.FOUND:
+                    return self._state(out)._replace(pairs=self._pairs(near))
         return self.evaluate_exact(q, obstacles, influence_distance, pairs)
+
+    def _pairs(self, near: np.ndarray) -> tuple[CriticalPoint, ...]:
+        """CriticalPoints of the compiled kernel's pair rows (views into them)."""
+        C, n = _compiled, self.dof
+        found = []
+        for row in near:
+            link, name = self._shape_names[int(row[3 * C.SCALARS + C.SHAPE])]
+            found.append(
+                _new_tuple(
+                    CriticalPoint,
+                    (
+                        float(row[3 * C.SCALARS + C.DISTANCE]),
+                        row[3 * C.ROBOT_POINT : 3 * C.ROBOT_POINT + 3],
+                        row[3 * C.OBSTACLE_POINT : 3 * C.OBSTACLE_POINT + 3],
+                        row[3 * C.NORMAL : 3 * C.NORMAL + 3],
+                        link,
+                        name,
+                        int(row[3 * C.SCALARS + C.OBSTACLE]),
+                        row[C.PAIR_COLUMNS :].reshape(3, n),
+                    ),
+                )
+            )
+        return tuple(found)
 
     def _state(self, out: np.ndarray) -> KinematicState:
         """KinematicState from the compiled kernel's output (views into it)."""

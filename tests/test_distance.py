@@ -252,7 +252,7 @@ def test_critical_points_are_the_minimum_over_pairs(panda, talos):
         for _ in range(8):
             q, obstacles = scene(robot, rng)
             state = robot.evaluate_exact(q, obstacles, 0.3)  # branch and bound (coal)
-            with_pairs = robot.evaluate(q, obstacles, 0.3, pairs=True)  # minima of all pairs
+            with_pairs = robot.evaluate_exact(q, obstacles, 0.3, pairs=True)  # minima of pairs
             pairs = robot.pair_distances(q, obstacles, 0.3)
             assert state.pairs is None and len(with_pairs.pairs) == len(pairs)
             for mine, other in ((state.body, with_pairs.body), (state.ee, with_pairs.ee)):

@@ -504,7 +504,9 @@ class RobotModel:
             KinematicState,
             (
                 out[_compiled.OUT_EE_POSITION, :3],
-                out[_compiled.OUT_EE_ROTATION : _compiled.OUT_EE_ROTATION + 3, :3],
+                # a C-contiguous copy, as every other array here (compiled consumers
+                # then see one memory layout)
+                out[_compiled.OUT_EE_ROTATION : _compiled.OUT_EE_ROTATION + 3, :3].copy(),
                 out[:6],
                 found[0],
                 found[1],

@@ -22,6 +22,12 @@ Per step (``step(q, t, obstacles, dt)``):
    (Eq 28 read as CLIK; the rotational error is already in omega_d).
 5. ``q_dot = J^# x_dot + delta_h (J_d0 N)^# (v0 - J_d0 J^# x_dot)`` (Eq 23) with damped
    inverses, then joint position and velocity limits (``rwoa.control.limits``).
+
+Steps 2-5 run as one compiled call (``rwoa.control._step``, numba) unless the
+controller is built with ``fused=False``, which runs the numpy reference of the same
+math (``_reference_step``; the two agree to rounding). The peer methods replace
+``_command`` and always run the reference. For a :class:`rwoa.ds.LinearDS` the DS is
+evaluated inside the compiled call; any other DS is called from Python.
 """
 
 from __future__ import annotations
@@ -32,6 +38,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from rwoa._validate import finite_array
+from rwoa.control import _step
 from rwoa.control.limits import outside, position_bounds, velocity_scale
 from rwoa.control.nullspace import (
     cosine_blend,
@@ -41,9 +49,9 @@ from rwoa.control.nullspace import (
     safety_velocity,
 )
 from rwoa.control.params import ControllerParams
-from rwoa.ds.base import DynamicalSystem
+from rwoa.ds.base import DynamicalSystem, LinearDS
 from rwoa.errors import InvalidInput
-from rwoa.modulation import modulated_velocity
+from rwoa.modulation import _parameters, modulated_velocity
 from rwoa.obstacles import Obstacle
 from rwoa.rotations import as_rotation_matrix, log_so3
 
@@ -72,7 +80,12 @@ class StepInfo(NamedTuple):
 
 class WholeBodyController:
     """Task-space DS tracking with optional EE modulation, safety velocity and null-space
-    body avoidance. Use :func:`make_controller` to get the paper's three methods."""
+    body avoidance. Use :func:`make_controller` to get the paper's three methods.
+
+    ``fused=True`` runs everything after ``robot.evaluate`` as one compiled call (the
+    first step in a process compiles it or loads it from numba's disk cache: seconds,
+    or a fraction of a second); ``fused=False`` runs the numpy reference.
+    """
 
     def __init__(
         self,
@@ -85,6 +98,7 @@ class WholeBodyController:
         safety: bool,
         target_orientation=None,
         name: str = "custom",
+        fused: bool = True,
     ):
         if not callable(ds) or not hasattr(ds, "attractor"):
             raise InvalidInput("ds", ds, "a DynamicalSystem: callable with an attractor")
@@ -99,13 +113,20 @@ class WholeBodyController:
         self.avoid_body = avoid_body
         self.safety = safety
         self.name = name
+        self.fused = bool(fused)
         self.target_rotation = (
-            None if target_orientation is None else as_rotation_matrix(target_orientation)
+            None
+            if target_orientation is None
+            else np.array(as_rotation_matrix(target_orientation), dtype=float, order="C")
         )
         p = self.params
         self._distance_range = max(p.influence_distance, p.safety_influence_distance)
         self._uses_distances = avoid_body or safety
         self._wants_pairs = False  # peer methods that use every near pair set this
+        # the compiled step is the base class's _command; peers replace _command
+        self._fusable = type(self)._command is WholeBodyController._command
+        self._settings = _step.pack_settings(self.params)  # the params as one row
+        self._settings_of = self.params  # the params that _settings was packed from
         self.last: StepInfo | None = None
         self.reset()
 
@@ -119,10 +140,17 @@ class WholeBodyController:
     def step(self, q, t: float, obstacles: Sequence[Obstacle], dt: float) -> np.ndarray:
         """Joint-velocity command (n,) [rad/s] for measured joints ``q`` (n,) at time ``t``
         [s], with obstacle snapshots at ``t``, for a control period ``dt`` [s]."""
-        robot, p = self.robot, self.params
-        q = np.asarray(q, dtype=float)
-        if q.shape != (robot.dof,) or not np.isfinite(q).all():
-            raise InvalidInput("q", q, f"{robot.dof} finite joint positions [rad]")
+        robot = self.robot
+        if not (  # a C-contiguous float64 array, finite (a sum of Python floats: no BLAS)
+            type(q) is np.ndarray
+            and q.dtype == np.float64
+            and q.shape == (robot.dof,)
+            and q.flags.c_contiguous
+            and math.isfinite(sum(q.tolist()))
+        ):  # the fast check failed (or the sum overflowed): the full one
+            q = np.ascontiguousarray(q, dtype=float)
+            if q.shape != (robot.dof,) or not np.isfinite(q).all():
+                raise InvalidInput("q", q, f"{robot.dof} finite joint positions [rad]")
         if not dt > 0 or not math.isfinite(dt):
             raise InvalidInput("dt", dt, "a finite control period > 0 [s]")
 
@@ -132,14 +160,90 @@ class WholeBodyController:
             self._distance_range,
             pairs=self._wants_pairs,
         )
-        xi_r = state.ee_position
         if self._reference is None:
-            self._reference = xi_r.copy()
+            self._reference = state.ee_position.copy()
         if self._goal_rotation is None:
             self._goal_rotation = state.ee_rotation.copy()
+        if self.fused and self._fusable:
+            return self._fused_step(q, state, self._reference, obstacles, float(dt))
+        return self._reference_step(q, state, self._reference, obstacles, dt)
+
+    def _fused_step(self, q, state, reference: np.ndarray, obstacles, dt: float) -> np.ndarray:
+        """Steps 2-5 of the module docstring as one call of ``_step.fused_step``, from the
+        last step's reference ``xi_d`` (3,) [m]."""
+        p, robot = self.params, self.robot
+        if self._settings_of is not p:  # params were replaced
+            self._settings, self._settings_of = _step.pack_settings(p), p
+        ee_position, ee_rotation, ee_jacobian, body, ee, _ = state
+        ds = self.ds
+        if type(ds) is LinearDS and ds.attractor.shape == (3,):  # evaluated in the kernel
+            linear, matrix, attractor, f = True, ds._matrix, ds.attractor, _step.NO_VECTOR
+        else:
+            reference = _step.reanchored(reference, ee_position, p.max_tracking_error)
+            linear, matrix, attractor = False, _step.NO_MATRIX, _step.NO_VECTOR
+            f = _ds_velocity(ds, reference)
+        if not self.avoid_body:
+            body = None
+        rows = _step.NO_OBSTACLES
+        if obstacles and (self.modulate or body is not None):
+            rows = _parameters(obstacles)
+        safety = self.safety and ee is not None
+        n = len(q)
+        out, saturated = np.empty(_step.VECTORS_SIZE + n), np.empty(n, dtype=bool)
+        scale, delta_h, delta_v_, v0, damping = _step.fused_step(
+            q,
+            dt,
+            robot.q_lower,
+            robot.q_upper,
+            robot.dq_max,
+            ee_position,
+            ee_rotation,
+            ee_jacobian,
+            self._goal_rotation,
+            reference,
+            linear,
+            matrix,
+            attractor,
+            f,
+            self.modulate,
+            rows,
+            safety,
+            ee.distance if safety else 0.0,
+            ee.normal if safety else _step.NO_VECTOR,
+            body is not None,
+            0.0 if body is None else body.distance,
+            _step.NO_VECTOR if body is None else body.normal,
+            _step.NO_JACOBIAN if body is None else body.jacobian,
+            _step.NO_VECTOR if body is None else body.point_on_obstacle,
+            0 if body is None else body.obstacle_index,
+            self._settings,
+            out,
+            saturated,
+        )
+        self._reference = out[_step.NEXT_REFERENCE]
+        self.last = StepInfo(
+            ee_position,
+            out[_step.REFERENCE],
+            out[_step.TASK_VELOCITY],
+            out[_step.SAFETY],
+            ee,
+            scale,
+            saturated,
+            body,
+            delta_h,
+            delta_v_,
+            v0,
+            damping,
+        )
+        return out[_step.JOINT_VELOCITY]
+
+    def _reference_step(self, q, state, reference: np.ndarray, obstacles, dt) -> np.ndarray:
+        """Steps 2-5 of the module docstring in numpy: the reference of ``_fused_step``
+        and the path of the peer methods (their own ``_command``)."""
+        p = self.params
+        xi_r = state.ee_position
 
         # Re-anchor the reference when tracking error grows too large (Eq 28's xi_d).
-        reference = self._reference
         error = reference - xi_r
         error_norm = math.sqrt(float(error @ error))
         if error_norm > p.max_tracking_error:
@@ -147,7 +251,7 @@ class WholeBodyController:
             error = reference - xi_r
 
         # Eq 1 and 3 at the reference.
-        f = self.ds(reference)
+        f = _ds_velocity(self.ds, reference)
         if p.max_ee_speed > 0:
             speed = math.sqrt(float(f @ f))
             if speed > p.max_ee_speed:
@@ -292,6 +396,19 @@ class WholeBodyController:
         return task, null, saturated
 
 
+def _ds_velocity(ds, reference: np.ndarray) -> np.ndarray:
+    """``f(xi_d)`` (3,) [m/s] of any DS, checked: a finite velocity of shape (3,).
+
+    A new C-contiguous, writable float64 array whatever the DS returns (so the compiled
+    step sees one array type)."""
+    f = np.array(ds(reference), dtype=float)
+    if f.shape != (3,):
+        raise InvalidInput("f_x", f, "a velocity of shape (3,)")
+    if not math.isfinite(sum(f.tolist())):
+        finite_array("f_x", f)  # raises, unless the sum of finite values overflowed
+    return f
+
+
 def _approach_speed(obstacle: Obstacle, point) -> float:
     """Speed [m/s] of the obstacle's material point at the witness point toward the robot
     along n0: ``n0 . (v + w x (p - c))``."""
@@ -312,12 +429,14 @@ def make_controller(
     params: ControllerParams | dict | None = None,
     *,
     target_orientation=None,
+    fused: bool = True,
 ) -> WholeBodyController:
     """A controller by name: the paper's ``"none"``, ``"ds"``, ``"rwoa"``, or the peer
     methods ``"apf"`` (Khatib's potential field) and ``"neo"`` (velocity-damper QP).
 
     ``target_orientation`` (quaternion wxyz or matrix) defaults to the EE orientation at
-    the first step after ``reset()``.
+    the first step after ``reset()``. ``fused=False`` runs the paper's methods on the
+    numpy reference instead of the compiled step (the peers always do).
     """
     if isinstance(params, dict):
         params = ControllerParams.from_dict(params)
@@ -328,7 +447,13 @@ def make_controller(
     }
     if name in flags:
         return WholeBodyController(
-            robot, ds, params, target_orientation=target_orientation, name=name, **flags[name]
+            robot,
+            ds,
+            params,
+            target_orientation=target_orientation,
+            name=name,
+            fused=fused,
+            **flags[name],
         )
     from rwoa.control.peers import PEERS  # peers subclass this module's controller
 

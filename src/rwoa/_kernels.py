@@ -27,7 +27,9 @@ changes to this file only.
 
 from __future__ import annotations
 
+import hashlib
 import math
+from pathlib import Path
 from typing import Literal
 
 import numba
@@ -71,6 +73,37 @@ def _jit(function, inline: Literal["always", "never"] = "never"):
         if "cannot cache" not in str(error):
             raise
         return numba.njit(function, cache=False, fastmath=False, error_model="numpy", inline=inline)
+
+
+def drop_stale_cache(module_file: str, dispatcher, dependencies) -> None:
+    """Delete the disk cache of the kernels of ``module_file`` when the source of a
+    module they call into (``dependencies``) has changed since it was written.
+
+    numba invalidates a cached kernel when its own file changes, not when a kernel it
+    calls from another file does; that one's machine code is inside the cached kernel.
+    A digest of the dependencies' sources (and numba's version) is kept beside the
+    cache, as ``<module>.dependencies``; on a mismatch the module's ``.nbi`` / ``.nbc``
+    files go and the kernels compile afresh. ``dispatcher`` is any of the module's
+    kernels (it names the cache folder). Nothing happens where there is no disk cache.
+    """
+    cache = getattr(dispatcher, "_cache", None)
+    folder = getattr(cache, "_cache_path", None)
+    if not folder:
+        return
+    digest = hashlib.sha256(numba.__version__.encode())
+    for module in dependencies:
+        digest.update(Path(module.__file__).read_bytes())
+    stem = Path(module_file).stem
+    record = Path(folder) / f"{stem}.dependencies"
+    try:
+        if record.exists() and record.read_text() == digest.hexdigest():
+            return
+        for path in Path(folder).glob(f"{stem}.*"):
+            if path.suffix in (".nbi", ".nbc"):
+                path.unlink()
+        record.write_text(digest.hexdigest())
+    except OSError:  # a read-only cache folder: numba does not write there either
+        return
 
 
 def _inlined(function):

@@ -21,10 +21,10 @@ they agree to rounding):
 The controller parameters travel as one float64 row (:func:`pack_settings`), in the
 layout of the constants below; booleans are stored as 0.0 / 1.0.
 
-numba's disk cache is invalidated by changes to this file only. The compiled step
+numba's disk cache is invalidated by changes to this file only, but the compiled step
 contains the kernels it calls from :mod:`rwoa._kernels`, :mod:`rwoa.control.nullspace`
-and :mod:`rwoa.control.limits`: after editing those, delete this module's cache
-(``__pycache__/_step.*.nbi`` and ``.nbc``) or touch this file.
+and :mod:`rwoa.control.limits`: at import, :func:`rwoa._kernels.drop_stale_cache`
+deletes this module's cache when one of those sources has changed.
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ import math
 
 import numpy as np
 
+from rwoa import _kernels
 from rwoa._kernels import (
     ANGULAR_VELOCITY,
     CENTER,
@@ -41,6 +42,7 @@ from rwoa._kernels import (
     _jit,
     modulate_point,
 )
+from rwoa.control import limits, nullspace
 from rwoa.control.limits import outside, position_bounds, velocity_scale
 from rwoa.control.nullspace import (
     _damped_pinv,
@@ -472,3 +474,6 @@ def fused_step(
     out[12:15] = reference + linear_e * (scale * dt)
     out[VECTORS_SIZE:] = dq
     return scale, blend, dv, v0, damping
+
+
+_kernels.drop_stale_cache(__file__, fused_step, (_kernels, limits, nullspace))

@@ -55,6 +55,9 @@ from rwoa.modulation import _parameters, modulated_velocity
 from rwoa.obstacles import Obstacle
 from rwoa.rotations import as_rotation_matrix, log_so3
 
+_FLOAT64 = np.dtype(np.float64)
+_new_tuple = tuple.__new__
+
 METHODS = ("none", "ds", "rwoa")
 """The paper's three methods (Section VI)."""
 ALL_METHODS = (*METHODS, "apf", "neo")
@@ -122,6 +125,7 @@ class WholeBodyController:
         p = self.params
         self._distance_range = max(p.influence_distance, p.safety_influence_distance)
         self._uses_distances = avoid_body or safety
+        self._q_shape = (robot.dof,)
         self._wants_pairs = False  # peer methods that use every near pair set this
         # the compiled step is the base class's _command; peers replace _command
         self._fusable = type(self)._command is WholeBodyController._command
@@ -141,34 +145,38 @@ class WholeBodyController:
         """Joint-velocity command (n,) [rad/s] for measured joints ``q`` (n,) at time ``t``
         [s], with obstacle snapshots at ``t``, for a control period ``dt`` [s]."""
         robot = self.robot
-        if not (  # a C-contiguous float64 array, finite (a sum of Python floats: no BLAS)
+        if not (  # a C-contiguous float64 array (robot.evaluate rejects NaN and inf)
             type(q) is np.ndarray
-            and q.dtype == np.float64
-            and q.shape == (robot.dof,)
+            and q.dtype is _FLOAT64
+            and q.shape == self._q_shape
             and q.flags.c_contiguous
-            and math.isfinite(sum(q.tolist()))
-        ):  # the fast check failed (or the sum overflowed): the full one
+        ):  # the fast check failed: the full one
             q = np.ascontiguousarray(q, dtype=float)
             if q.shape != (robot.dof,) or not np.isfinite(q).all():
                 raise InvalidInput("q", q, f"{robot.dof} finite joint positions [rad]")
         if not dt > 0 or not math.isfinite(dt):
             raise InvalidInput("dt", dt, "a finite control period > 0 [s]")
 
+        # the obstacles' kernel rows, packed once for the distances and the modulation
+        rows = _parameters(obstacles) if obstacles else _step.NO_OBSTACLES
         state = robot.evaluate(
             q,
             obstacles if self._uses_distances else (),
             self._distance_range,
             pairs=self._wants_pairs,
+            rows=rows if self._uses_distances else None,
         )
         if self._reference is None:
             self._reference = state.ee_position.copy()
         if self._goal_rotation is None:
             self._goal_rotation = state.ee_rotation.copy()
         if self.fused and self._fusable:
-            return self._fused_step(q, state, self._reference, obstacles, float(dt))
+            return self._fused_step(q, state, self._reference, obstacles, rows, float(dt))
         return self._reference_step(q, state, self._reference, obstacles, dt)
 
-    def _fused_step(self, q, state, reference: np.ndarray, obstacles, dt: float) -> np.ndarray:
+    def _fused_step(
+        self, q, state, reference: np.ndarray, obstacles, rows: np.ndarray, dt: float
+    ) -> np.ndarray:
         """Steps 2-5 of the module docstring as one call of ``_step.fused_step``, from the
         last step's reference ``xi_d`` (3,) [m]."""
         p, robot = self.params, self.robot
@@ -184,9 +192,6 @@ class WholeBodyController:
             f = _ds_velocity(ds, reference)
         if not self.avoid_body:
             body = None
-        rows = _step.NO_OBSTACLES
-        if obstacles and (self.modulate or body is not None):
-            rows = _parameters(obstacles)
         safety = self.safety and ee is not None
         n = len(q)
         out, saturated = np.empty(_step.VECTORS_SIZE + n), np.empty(n, dtype=bool)
@@ -221,19 +226,22 @@ class WholeBodyController:
             saturated,
         )
         self._reference = out[_step.NEXT_REFERENCE]
-        self.last = StepInfo(
-            ee_position,
-            out[_step.REFERENCE],
-            out[_step.TASK_VELOCITY],
-            out[_step.SAFETY],
-            ee,
-            scale,
-            saturated,
-            body,
-            delta_h,
-            delta_v_,
-            v0,
-            damping,
+        self.last = _new_tuple(  # a StepInfo, without its Python-level __new__
+            StepInfo,
+            (
+                ee_position,
+                out[_step.REFERENCE],
+                out[_step.TASK_VELOCITY],
+                out[_step.SAFETY],
+                ee,
+                scale,
+                saturated,
+                body,
+                delta_h,
+                delta_v_,
+                v0,
+                damping,
+            ),
         )
         return out[_step.JOINT_VELOCITY]
 

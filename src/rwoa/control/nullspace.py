@@ -22,20 +22,90 @@ class DampedInverse(NamedTuple):
 
 
 @_jit
+def _symmetric_eigen(matrix):  # pragma: no cover - compiled
+    """Eigenvalues (ascending) and eigenvectors (columns) of a small symmetric matrix by
+    cyclic Jacobi rotations (Golub & Van Loan, Matrix Computations, 8.5): a few µs for
+    6 x 6, where numba's LAPACK call costs several times more in copies and workspace."""
+    m = matrix.shape[0]
+    a = matrix.copy()
+    v = np.zeros((m, m))
+    for i in range(m):
+        v[i, i] = 1.0
+    scale = 0.0
+    for i in range(m):
+        for j in range(m):
+            scale += a[i, j] * a[i, j]
+    for _ in range(60):
+        off = 0.0
+        for i in range(m):
+            for j in range(i + 1, m):
+                off += a[i, j] * a[i, j]
+        if off <= 1e-32 * scale:
+            break
+        for p in range(m - 1):
+            for q in range(p + 1, m):
+                apq = a[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (a[q, q] - a[p, p]) / (2.0 * apq)
+                t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                if theta < 0.0:
+                    t = -t
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(m):  # columns p, q of A J
+                    akp, akq = a[k, p], a[k, q]
+                    a[k, p] = c * akp - s * akq
+                    a[k, q] = s * akp + c * akq
+                for k in range(m):  # rows p, q of J^T (A J)
+                    apk, aqk = a[p, k], a[q, k]
+                    a[p, k] = c * apk - s * aqk
+                    a[q, k] = s * apk + c * aqk
+                for k in range(m):
+                    vkp, vkq = v[k, p], v[k, q]
+                    v[k, p] = c * vkp - s * vkq
+                    v[k, q] = s * vkp + c * vkq
+    values = np.empty(m)
+    for i in range(m):
+        values[i] = a[i, i]
+    order = np.argsort(values)
+    vectors = np.empty((m, m))
+    for j in range(m):
+        for i in range(m):
+            vectors[i, j] = v[i, order[j]]
+    return values[order], vectors
+
+
+@_jit
 def _damped_pinv(jacobian, max_damping, threshold):  # pragma: no cover - compiled
-    gram = jacobian @ jacobian.T
-    eigenvalues, eigenvectors = np.linalg.eigh(gram)
+    m, n = jacobian.shape
+    gram = np.zeros((m, m))  # J J^T, by loops (a BLAS call costs more at this size)
+    for i in range(m):
+        for j in range(i, m):
+            total = 0.0
+            for k in range(n):
+                total += jacobian[i, k] * jacobian[j, k]
+            gram[i, j] = total
+            gram[j, i] = total
+    eigenvalues, eigenvectors = _symmetric_eigen(gram)
     smallest = max(eigenvalues[0], 0.0)
     lam2 = 0.0
     if smallest < threshold * threshold:
         lam2 = (1.0 - smallest / (threshold * threshold)) * max_damping * max_damping
-    m = gram.shape[0]
-    scaled = np.empty_like(eigenvectors)
-    for j in range(m):
-        inverse = 1.0 / max(eigenvalues[j] + lam2, 1e-12)
+    inverse = np.zeros((m, m))  # V diag(1 / (e + lambda^2)) V^T
+    for e in range(m):
+        weight = 1.0 / max(eigenvalues[e] + lam2, 1e-12)
         for i in range(m):
-            scaled[i, j] = eigenvectors[i, j] * inverse
-    pinv = jacobian.T @ (scaled @ eigenvectors.T)
+            vi = eigenvectors[i, e] * weight
+            for j in range(m):
+                inverse[i, j] += vi * eigenvectors[j, e]
+    pinv = np.zeros((n, m))  # J^T (J J^T + lambda^2 I)^-1
+    for i in range(n):
+        for j in range(m):
+            total = 0.0
+            for k in range(m):
+                total += jacobian[k, i] * inverse[k, j]
+            pinv[i, j] = total
     return pinv, math.sqrt(lam2), math.sqrt(smallest)
 
 
@@ -121,9 +191,24 @@ def _nullspace_avoidance(
 ):  # pragma: no cover - compiled
     if blend <= 0.0:
         return np.zeros_like(q_dot_task)
-    j_d0 = normal @ point_jacobian  # (n,)
-    row = j_d0 - (j_d0 @ pinv) @ jacobian  # J_d0 N, (n,)
-    denominator = row @ row + damping * damping
+    n, m = pinv.shape
+    j_d0 = np.zeros(n)  # n0^T J0 (Eq 21), by loops (BLAS calls cost more at this size)
+    for i in range(n):
+        for c in range(3):
+            j_d0[i] += normal[c] * point_jacobian[c, i]
+    through = np.zeros(m)  # J_d0 J^#
+    for j in range(m):
+        for i in range(n):
+            through[j] += j_d0[i] * pinv[i, j]
+    row = j_d0.copy()  # J_d0 N = J_d0 - (J_d0 J^#) J
+    for i in range(n):
+        for j in range(m):
+            row[i] -= through[j] * jacobian[j, i]
+    denominator = damping * damping
+    along = 0.0
+    for i in range(n):
+        denominator += row[i] * row[i]
+        along += j_d0[i] * q_dot_task[i]
     if denominator < 1e-12:
         return np.zeros_like(q_dot_task)
-    return (blend * (v0 - j_d0 @ q_dot_task) / denominator) * row
+    return (blend * (v0 - along) / denominator) * row

@@ -198,26 +198,32 @@ class FastEvaluator:
             cached = self._mesh_sets[keys] = cached
         return cached
 
-    def _inputs(self, obstacles) -> tuple:
-        """The per-step kernel arguments for snapshots ``obstacles``."""
+    def _inputs(self, obstacles, rows: np.ndarray | None) -> tuple:
+        """The per-step kernel arguments for snapshots ``obstacles`` (and their packed
+        ``rows``, if the caller has them)."""
         if not obstacles:
             return (_NO_ROWS, *_NO_MESH)
-        try:  # two list comprehensions and one C call: several µs under np.array
-            rows = [o.kernel_row for o in obstacles]
+        try:  # list comprehensions and one C call: several µs under np.array
             keys = tuple([o.shape_key for o in obstacles])
-            packed = np.frombuffer(b"".join(rows)).reshape(len(rows), ROW_SIZE)
+            if rows is None:
+                joined = b"".join([o.kernel_row for o in obstacles])
+                rows = np.frombuffer(joined).reshape(len(keys), ROW_SIZE)
         except (AttributeError, TypeError, ValueError):
             raise InvalidInput("obstacles", obstacles, "a sequence of rwoa.Obstacle") from None
-        return (packed, *self._meshes(obstacles, keys))
+        return (rows, *self._meshes(obstacles, keys))
 
-    def __call__(self, q: np.ndarray, obstacles, influence: float) -> np.ndarray:
+    def __call__(
+        self, q: np.ndarray, obstacles, influence: float, rows: np.ndarray | None = None
+    ) -> np.ndarray:
         """The kernel's output (``rwoa.robot._compiled.evaluate``) for snapshots
         ``obstacles``; its status says whether it holds."""
-        return K.evaluate(q, *self.tables, *self._inputs(obstacles), influence)
+        return K.evaluate(q, *self.tables, *self._inputs(obstacles, rows), influence)
 
-    def pairs(self, q: np.ndarray, obstacles, influence: float) -> tuple[np.ndarray, np.ndarray]:
+    def pairs(
+        self, q: np.ndarray, obstacles, influence: float, rows: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """``rwoa.robot._compiled.evaluate_pairs``: the output and every near pair."""
-        return K.evaluate_pairs(q, *self.tables, *self._inputs(obstacles), influence)
+        return K.evaluate_pairs(q, *self.tables, *self._inputs(obstacles, rows), influence)
 
 
 _NO_ROWS = np.zeros((0, ROW_SIZE))

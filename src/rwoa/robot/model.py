@@ -423,7 +423,13 @@ class RobotModel:
         return CriticalPoint(*pair, self._point_jacobian(joint, pair.point_on_robot))
 
     def evaluate(
-        self, q, obstacles: Sequence, influence_distance: float, pairs: bool = False
+        self,
+        q,
+        obstacles: Sequence,
+        influence_distance: float,
+        pairs: bool = False,
+        *,
+        rows: np.ndarray | None = None,
     ) -> KinematicState:
         """The per-control-step evaluation: FK, EE pose and Jacobian, and the closest
         points of the body and EE portions to the obstacles, with their Jacobians.
@@ -435,6 +441,9 @@ class RobotModel:
                 reported as None, and pairs farther than this are never queried exactly.
             pairs: Also return every (shape, obstacle) pair within ``influence_distance``,
                 each with its point Jacobian (for controllers that use several points).
+            rows: The obstacles' rows as ``rwoa.modulation`` packs them (``(N, 29)``, in
+                the order of ``obstacles``), when the caller has them already: they are
+                then not packed again. Trusted, not checked.
         """
         if not influence_distance >= 0.0:
             raise InvalidInput("influence_distance", influence_distance, "a distance >= 0 [m]")
@@ -446,11 +455,11 @@ class RobotModel:
             and q.shape == self._q_shape
         ):  # the compiled path checks that q is finite
             if not pairs:
-                out = fast(q, obstacles, float(influence_distance))
+                out = fast(q, obstacles, float(influence_distance), rows)
                 if out.item(_compiled.OUT_STATUS, 0) == _compiled.FOUND:
                     return self._state(out)
             else:
-                out, near = fast.pairs(q, obstacles, float(influence_distance))
+                out, near = fast.pairs(q, obstacles, float(influence_distance), rows)
                 if out.item(_compiled.OUT_STATUS, 0) == _compiled.FOUND:
                     return self._state(out)._replace(pairs=self._pairs(near))
         return self.evaluate_exact(q, obstacles, influence_distance, pairs)

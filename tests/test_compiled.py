@@ -210,15 +210,27 @@ def test_compiled_evaluation_matches_pinocchio_and_coal(name, panda, talos):
     assert found >= 40
 
 
-def test_penetration_falls_back_to_the_exact_path(panda):
+def test_pairs_in_deep_contact_are_answered_by_coal(panda):
     q = panda.q_default
     hand = panda.frame_pose(q, "panda_hand").position
-    obstacles = [Obstacle(center=hand, axes=[0.05, 0.07, 0.06])]  # around the hand's core
-    mine = panda.evaluate(q, obstacles, 0.3)
-    exact = panda.evaluate_exact(q, obstacles, 0.3)
-    assert mine.ee.distance < -0.05
-    assert mine.ee.distance == exact.ee.distance
-    np.testing.assert_array_equal(mine.ee.normal, exact.ee.normal)
+    elbow = panda.frame_pose(q, "panda_link4").position
+    obstacles = [
+        Obstacle(center=hand, axes=[0.05, 0.07, 0.06]),  # around the hand's core
+        Obstacle(center=elbow + [0.0, 0.0, 0.25], axes=[0.05, 0.05, 0.05]),  # separated
+    ]
+    for pairs in (False, True):
+        mine = panda.evaluate(q, obstacles, 0.3, pairs=pairs)
+        exact = panda.evaluate_exact(q, obstacles, 0.3, pairs=pairs)
+        assert mine.ee.distance < -0.05  # the core is inside: coal's EPA answered it
+        assert mine.ee.distance == exact.ee.distance
+        np.testing.assert_allclose(mine.ee.normal, exact.ee.normal, atol=1e-12)
+        np.testing.assert_allclose(mine.ee.point_on_robot, exact.ee.point_on_robot, atol=1e-12)
+        assert_same_point(panda, q, mine.ee, exact.ee)
+        assert_same_point(panda, q, mine.body, exact.body)
+        if pairs:
+            assert len(mine.pairs) == len(exact.pairs)
+            for pair, other in zip(mine.pairs, exact.pairs, strict=True):
+                assert_same_point(panda, q, pair, other)
 
 
 def test_critical_points_are_none_beyond_the_influence_distance(panda):

@@ -24,7 +24,10 @@ from rwoa.obstacles import MovingObstacle, Obstacle, Sinusoid
 
 
 def benchmark_obstacles(robot, q0: np.ndarray, count: int, seed: int) -> list[MovingObstacle]:
-    """``count`` oscillating ellipsoids: up to 3 near the arm, the rest 0.4-1.2 m away."""
+    """``count`` oscillating ellipsoids: up to 3 near the arm, the rest 0.4-1.2 m away.
+
+    None starts closer than 3 cm to the arm (a draw that does is drawn again), so the
+    benchmark times avoidance, not an arm stuck in a collision."""
     rng = np.random.default_rng(seed)
     anchors = [robot.ee_position(q0)]
     state = robot.evaluate(q0, (), 0.0)
@@ -32,22 +35,26 @@ def benchmark_obstacles(robot, q0: np.ndarray, count: int, seed: int) -> list[Mo
     anchors.append(np.array([0.0, 0.0, 0.65]))  # elbow height above the base
     moving = []
     for k in range(count):
-        radius = rng.uniform(0.05, 0.1)
-        if k < 3:
+        while True:
+            radius = rng.uniform(0.05, 0.1)
             direction = rng.normal(size=3)
             direction /= np.linalg.norm(direction)
-            center = anchors[k] + direction * (radius + rng.uniform(0.12, 0.22))
-        else:
-            direction = rng.normal(size=3)
-            direction /= np.linalg.norm(direction)
-            center = np.array([0.3, 0.0, 0.5]) + direction * rng.uniform(0.6, 1.2)
+            if k < 3:
+                center = anchors[k] + direction * (radius + rng.uniform(0.12, 0.22))
+            else:
+                center = np.array([0.3, 0.0, 0.5]) + direction * rng.uniform(0.6, 1.2)
+            shape = Obstacle(center=center, axes=np.full(3, radius), margin=1.3)
+            if robot.clearance(q0, [shape]).minimum > _START_CLEARANCE:
+                break
         speed = rng.uniform(0.1, 0.5)
         frequency = 0.5
         amplitude = rng.normal(size=3)
         amplitude *= speed / (2 * np.pi * frequency * np.linalg.norm(amplitude))
-        shape = Obstacle(center=center, axes=np.full(3, radius), margin=1.3)
         moving.append(MovingObstacle(shape, Sinusoid(center, amplitude, frequency)))
     return moving
+
+
+_START_CLEARANCE = 0.03  # [m] between the arm at q0 and any benchmark obstacle
 
 
 def time_controller(

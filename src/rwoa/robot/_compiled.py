@@ -20,7 +20,8 @@ distance is the core's distance minus the radius, exact also in penetration as l
 the core itself stays outside. GJK stops when the duality gap ``|v| - v.w/|v|`` (an
 upper bound on the distance error) is below ``GJK_TOLERANCE``. When a core touches or
 overlaps an obstacle, or GJK does not converge in ``GJK_MAX_ITERATIONS``, the kernel
-says so and the caller answers with coal's EPA instead (an arm in collision).
+stops and names that pair; the caller answers it with coal's EPA and calls again with
+the answer (``exact``), so only the pairs in deep contact leave the compiled path.
 
 Convex hulls carry their vertex adjacency: the support point is found by hill climbing
 on the hull's edge graph from the last support vertex (a vertex no neighbour beats is a
@@ -75,7 +76,8 @@ CORE_CONTACT = 1e-9  # [m] a core this close to an obstacle is treated as overla
 
 # status of a critical-point search
 FOUND = 0  # the result holds
-NEEDS_EXACT = 1  # a core overlaps an obstacle or GJK did not converge: use coal
+NEEDS_EXACT = 1  # a core overlaps an obstacle or GJK did not converge: ask coal for
+# that pair (OUT_STATUS, OUT_POSE) and call again with its answer in ``exact``
 NOT_FINITE = 2  # q or an obstacle row has a NaN or infinity
 
 # rows of evaluate's (OUT_ROWS, n) output, n >= 3 (so that slices need no reshape):
@@ -88,8 +90,12 @@ ROBOT_POINT, OBSTACLE_POINT, NORMAL, SCALARS = 0, 1, 2, 3  # row offsets in a re
 DISTANCE, SHAPE, OBSTACLE = 0, 1, 2  # columns of its SCALARS row; SHAPE -1: none in reach
 RECORD_ROWS = 4
 PAIR_COLUMNS = 3 * RECORD_ROWS  # a pair of evaluate_pairs: its record rows, flattened
-OUT_STATUS = 24  # column 0
-OUT_ROWS = 25
+OUT_STATUS = 24  # column 0; for NEEDS_EXACT columns 1, 2 are the shape and obstacle
+OUT_POSE = 25  # rows 25:29, columns 0:3: for NEEDS_EXACT, that shape's world pose
+OUT_ROWS = 29
+# rows of the ``exact`` input: pairs answered by coal (shape, obstacle, then a record)
+EXACT_SHAPE, EXACT_OBSTACLE, EXACT_DISTANCE, EXACT_ROBOT_POINT = 0, 1, 2, 3
+EXACT_OBSTACLE_POINT, EXACT_NORMAL, EXACT_COLUMNS = 6, 9, 12
 
 
 # --- support mappings ----------------------------------------------------------------
@@ -573,6 +579,38 @@ def _write_record(out, row, column, distance, core, inflation, points, s, k):
 
 
 @_inlined
+def _exact_row(exact, s, k):
+    """Row of ``exact`` that answers pair (s, k), or -1."""
+    for e in range(exact.shape[0]):
+        if exact[e, EXACT_SHAPE] == s and exact[e, EXACT_OBSTACLE] == k:
+            return e
+    return -1
+
+
+@_inlined
+def _write_exact(out, row, column, exact, e):
+    """The record of pair row ``e`` of ``exact`` at ``out[row:row + 4, column:]``."""
+    for c in range(3):
+        out[row + ROBOT_POINT, column + c] = exact[e, EXACT_ROBOT_POINT + c]
+        out[row + OBSTACLE_POINT, column + c] = exact[e, EXACT_OBSTACLE_POINT + c]
+        out[row + NORMAL, column + c] = exact[e, EXACT_NORMAL + c]
+    out[row + SCALARS, column + DISTANCE] = exact[e, EXACT_DISTANCE]
+    out[row + SCALARS, column + SHAPE] = exact[e, EXACT_SHAPE]
+    out[row + SCALARS, column + OBSTACLE] = exact[e, EXACT_OBSTACLE]
+
+
+@_inlined
+def _needs_exact(out, s, k, pose):
+    """Status NEEDS_EXACT for pair (s, k), with the shape's world pose."""
+    out[OUT_STATUS, 0] = NEEDS_EXACT
+    out[OUT_STATUS, 1] = s
+    out[OUT_STATUS, 2] = k
+    for r in range(4):
+        for c in range(3):
+            out[OUT_POSE + r, c] = pose[r, c]
+
+
+@_inlined
 def _critical_jacobians(world, joint_info, shapes, out, best, influence):
     for portion in range(2):
         record = OUT_RECORDS + portion * RECORD_ROWS
@@ -590,9 +628,10 @@ def _critical_jacobians(world, joint_info, shapes, out, best, influence):
 @_jit
 def evaluate(
     q, joints, joint_info, ee, ee_joint, shapes, groups, members, vertices, graph,
-    rows, obstacle_mesh, obstacle_vertices, obstacle_graph, influence,
+    rows, obstacle_mesh, obstacle_vertices, obstacle_graph, influence, exact,
 ):  # pragma: no cover - compiled  # fmt: skip
     """One control step's evaluation; see the module docstring for the tables.
+    ``exact (M, EXACT_COLUMNS)`` holds pairs already answered by coal (see NEEDS_EXACT).
 
     Returns one (OUT_ROWS, n) array, laid out as the OUT_ constants say (one array to
     box is several µs cheaper than eight); its status is ``FOUND``, ``NEEDS_EXACT`` or
@@ -652,13 +691,20 @@ def evaluate(
             if gap >= best[portion] or gap > influence:
                 continue  # the shape's own bounding sphere: it cannot beat the best
             pose = poses[s]
+            e = _exact_row(exact, s, k)
+            if e >= 0:
+                distance = exact[e, EXACT_DISTANCE]
+                if distance < best[portion]:
+                    best[portion] = distance
+                    _write_exact(out, OUT_RECORDS + portion * RECORD_ROWS, 0, exact, e)
+                continue
             core, converged, hints[s], obstacle_hint = gjk(
                 shapes[s], pose[:3], pose[3], vertices, graph, hints[s],
                 obstacle_shape, obstacle_r, obstacle_p, obstacle_vertices, obstacle_graph,
                 obstacle_hint, points, simplex,
             )  # fmt: skip
             if not converged or core <= CORE_CONTACT:
-                out[OUT_STATUS, 0] = NEEDS_EXACT
+                _needs_exact(out, s, k, pose)
                 return out
             distance = core - shapes[s, INFLATION]
             if distance < best[portion]:
@@ -672,7 +718,7 @@ def evaluate(
 @_jit
 def evaluate_pairs(
     q, joints, joint_info, ee, ee_joint, shapes, groups, members, vertices, graph,
-    rows, obstacle_mesh, obstacle_vertices, obstacle_graph, influence,
+    rows, obstacle_mesh, obstacle_vertices, obstacle_graph, influence, exact,
 ):  # pragma: no cover - compiled  # fmt: skip
     """:func:`evaluate` plus every (shape, obstacle) pair within ``influence``.
 
@@ -727,18 +773,25 @@ def evaluate_pairs(
             if gap > influence:
                 continue
             pose = poses[s]
-            core, converged, hints[s], obstacle_hint = gjk(
-                shapes[s], pose[:3], pose[3], vertices, graph, hints[s],
-                obstacle_shape, obstacle_r, obstacle_p, obstacle_vertices, obstacle_graph,
-                obstacle_hint, points, simplex,
-            )  # fmt: skip
-            if not converged or core <= CORE_CONTACT:
-                out[OUT_STATUS, 0] = NEEDS_EXACT
-                return out, pairs[:0]
-            distance = core - shapes[s, INFLATION]
-            if distance > influence:
-                continue
-            _write_record(record, 0, 0, distance, core, shapes[s, INFLATION], points, s, k)
+            e = _exact_row(exact, s, k)
+            if e >= 0:
+                distance = exact[e, EXACT_DISTANCE]
+                if distance > influence:
+                    continue
+                _write_exact(record, 0, 0, exact, e)
+            else:
+                core, converged, hints[s], obstacle_hint = gjk(
+                    shapes[s], pose[:3], pose[3], vertices, graph, hints[s],
+                    obstacle_shape, obstacle_r, obstacle_p, obstacle_vertices, obstacle_graph,
+                    obstacle_hint, points, simplex,
+                )  # fmt: skip
+                if not converged or core <= CORE_CONTACT:
+                    _needs_exact(out, s, k, pose)
+                    return out, pairs[:0]
+                distance = core - shapes[s, INFLATION]
+                if distance > influence:
+                    continue
+                _write_record(record, 0, 0, distance, core, shapes[s, INFLATION], points, s, k)
             pair = pairs[found]
             for r in range(RECORD_ROWS):
                 for c in range(3):
@@ -754,6 +807,8 @@ def evaluate_pairs(
             if distance < best[portion]:
                 best[portion] = distance
                 row = OUT_RECORDS + portion * RECORD_ROWS
-                _write_record(out, row, 0, distance, core, shapes[s, INFLATION], points, s, k)
+                for r in range(RECORD_ROWS):
+                    for c in range(3):
+                        out[row + r, c] = record[r, c]
     _critical_jacobians(world, joint_info, shapes, out, best, influence)
     return out, pairs[:found]

@@ -14,7 +14,7 @@ from scipy.spatial import ConvexHull
 from rwoa._kernels import ROW_SIZE
 from rwoa.errors import InvalidInput
 from rwoa.robot import _compiled as K
-from rwoa.robot.distance import DistanceEngine
+from rwoa.robot.distance import DistanceEngine, configure_request
 
 _REVOLUTE = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
 _PRISMATIC = {"JointModelPX": 0, "JointModelPY": 1, "JointModelPZ": 2}
@@ -100,6 +100,8 @@ class FastEvaluator:
         self.dof = dof
         self.tables = tables
         self.engine = engine
+        self._request = coal.DistanceRequest()
+        configure_request(self._request)
         self._mesh_sets: dict[tuple, tuple] = {}
         self._hulls: dict[tuple[bytes, bytes], Hull] = {}
 
@@ -216,16 +218,53 @@ class FastEvaluator:
         self, q: np.ndarray, obstacles, influence: float, rows: np.ndarray | None = None
     ) -> np.ndarray:
         """The kernel's output (``rwoa.robot._compiled.evaluate``) for snapshots
-        ``obstacles``; its status says whether it holds."""
-        return K.evaluate(q, *self.tables, *self._inputs(obstacles, rows), influence)
+        ``obstacles``; its status is FOUND or NOT_FINITE (pairs in deep contact are
+        answered by coal, see :meth:`_exact_pair`)."""
+        inputs = self._inputs(obstacles, rows)
+        exact = _NO_EXACT
+        while True:
+            out = K.evaluate(q, *self.tables, *inputs, influence, exact)
+            if out.item(K.OUT_STATUS, 0) != K.NEEDS_EXACT:
+                return out
+            exact = self._exact_pair(out, obstacles, exact)
 
     def pairs(
         self, q: np.ndarray, obstacles, influence: float, rows: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """``rwoa.robot._compiled.evaluate_pairs``: the output and every near pair."""
-        return K.evaluate_pairs(q, *self.tables, *self._inputs(obstacles, rows), influence)
+        inputs = self._inputs(obstacles, rows)
+        exact = _NO_EXACT
+        while True:
+            out, near = K.evaluate_pairs(q, *self.tables, *inputs, influence, exact)
+            if out.item(K.OUT_STATUS, 0) != K.NEEDS_EXACT:
+                return out, near
+            exact = self._exact_pair(out, obstacles, exact)
+
+    def _exact_pair(self, out: np.ndarray, obstacles, exact: np.ndarray) -> np.ndarray:
+        """``exact`` with the pair the kernel asked for answered by coal (signed
+        distance with EPA, configured as the exact path's queries)."""
+        shape, k = int(out.item(K.OUT_STATUS, 1)), int(out.item(K.OUT_STATUS, 2))
+        pose = out[K.OUT_POSE : K.OUT_POSE + 4, :3]
+        obstacle = obstacles[k]
+        result = coal.DistanceResult()
+        coal.distance(
+            self.engine.shapes[shape].geometry,
+            coal.Transform3s(np.ascontiguousarray(pose[:3]), pose[3].copy()),
+            self.engine.obstacle_shape(obstacle).geometry,
+            coal.Transform3s(obstacle.rotation, obstacle.center),
+            self._request,
+            result,
+        )
+        row = np.empty((1, K.EXACT_COLUMNS))
+        row[0, K.EXACT_SHAPE], row[0, K.EXACT_OBSTACLE] = shape, k
+        row[0, K.EXACT_DISTANCE] = result.min_distance
+        row[0, K.EXACT_ROBOT_POINT : K.EXACT_ROBOT_POINT + 3] = result.getNearestPoint1()
+        row[0, K.EXACT_OBSTACLE_POINT : K.EXACT_OBSTACLE_POINT + 3] = result.getNearestPoint2()
+        row[0, K.EXACT_NORMAL : K.EXACT_NORMAL + 3] = -result.normal  # obstacle -> robot
+        return np.concatenate((exact, row))
 
 
 _NO_ROWS = np.zeros((0, ROW_SIZE))
 _NO_ROWS.flags.writeable = False  # like the rows of _parameters (one specialization)
+_NO_EXACT = np.zeros((0, K.EXACT_COLUMNS))
 _NO_MESH = (np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.ones(1, dtype=np.int64))

@@ -266,7 +266,7 @@ class _Group:
     shapes: tuple[int, ...]
 
 
-def _configure(request: coal.DistanceRequest) -> None:
+def configure_request(request: coal.DistanceRequest) -> None:
     """Signed distances; GJK stopped on an absolute duality gap of 1e-9: distance error
     about 2e-9 m, witness points and normal within about 5e-4 rad (they converge as the
     square root of the gap; the default relative test is no more accurate and runs smooth
@@ -315,7 +315,7 @@ class _Pool:
     def _rebuild(self) -> None:
         self.geometry_data = pin.GeometryData(self.geometry_model)
         for request in self.geometry_data.distanceRequests:
-            _configure(request)
+            configure_request(request)
         self.geometry_data.deactivateAllCollisionPairs()
         self.placements = self.geometry_data.oMg
         self.results = self.geometry_data.distanceResults
@@ -633,4 +633,5 @@ __all__ = [
     "DistanceEngine",
     "PairDistance",
     "build_collision_shapes",
+    "configure_request",
 ]

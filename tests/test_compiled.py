@@ -76,7 +76,7 @@ def _graph(hull):
 def _coal_convex(points):
     from rwoa.robot.distance import _convex_from_points
 
-    return _convex_from_points(points)[0]
+    return _convex_from_points(points)
 
 
 def coal_distance(geometry_a, pose_a, geometry_b, pose_b):

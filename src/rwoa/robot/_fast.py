@@ -9,12 +9,11 @@ from typing import NamedTuple
 import coal
 import numpy as np
 import pinocchio as pin
-from scipy.spatial import ConvexHull
 
 from rwoa._kernels import ROW_SIZE
 from rwoa.errors import InvalidInput
 from rwoa.robot import _compiled as K
-from rwoa.robot.distance import DistanceEngine, configure_request
+from rwoa.robot.distance import DistanceEngine, configure_request, convex_hull
 
 _REVOLUTE = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
 _PRISMATIC = {"JointModelPX": 0, "JointModelPY": 1, "JointModelPZ": 2}
@@ -31,17 +30,14 @@ class Hull(NamedTuple):
 
 def hull_of(points: np.ndarray) -> Hull:
     """Vertices of the convex hull of ``points`` (K, 3) and their edge graph."""
-    hull = ConvexHull(points)
-    used = np.unique(hull.simplices)
-    remap = np.full(points.shape[0], -1, dtype=np.int64)
-    remap[used] = np.arange(used.size)
-    faces = remap[hull.simplices]
+    vertices, faces = convex_hull(points)
     edges = np.concatenate((faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]))
     edges = np.unique(np.sort(edges, axis=1), axis=0)
     edges = np.concatenate((edges, edges[:, ::-1]))
     edges = edges[np.lexsort((edges[:, 1], edges[:, 0]))]
-    start = np.searchsorted(edges[:, 0], np.arange(used.size + 1)).astype(np.int64)
-    return Hull(np.ascontiguousarray(points[used], dtype=float), start, edges[:, 1].copy())
+    count = vertices.shape[0]
+    start = np.searchsorted(edges[:, 0], np.arange(count + 1)).astype(np.int64)
+    return Hull(vertices, start, edges[:, 1].copy())
 
 
 def _join(hulls: list[Hull]) -> tuple[np.ndarray, np.ndarray, list[int]]:
@@ -220,24 +216,24 @@ class FastEvaluator:
         """The kernel's output (``rwoa.robot._compiled.evaluate``) for snapshots
         ``obstacles``; its status is FOUND or NOT_FINITE (pairs in deep contact are
         answered by coal, see :meth:`_exact_pair`)."""
-        inputs = self._inputs(obstacles, rows)
-        exact = _NO_EXACT
-        while True:
-            out = K.evaluate(q, *self.tables, *inputs, influence, exact)
-            if out.item(K.OUT_STATUS, 0) != K.NEEDS_EXACT:
-                return out
-            exact = self._exact_pair(out, obstacles, exact)
+        return self._answered(K.evaluate, q, obstacles, influence, rows)
 
     def pairs(
         self, q: np.ndarray, obstacles, influence: float, rows: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """``rwoa.robot._compiled.evaluate_pairs``: the output and every near pair."""
+        return self._answered(K.evaluate_pairs, q, obstacles, influence, rows)
+
+    def _answered(self, kernel, q, obstacles, influence: float, rows):
+        """``kernel``'s result, called again with coal's answer while it names a pair
+        in deep contact."""
         inputs = self._inputs(obstacles, rows)
         exact = _NO_EXACT
         while True:
-            out, near = K.evaluate_pairs(q, *self.tables, *inputs, influence, exact)
+            result = kernel(q, *self.tables, *inputs, influence, exact)
+            out = result[0] if type(result) is tuple else result
             if out.item(K.OUT_STATUS, 0) != K.NEEDS_EXACT:
-                return out, near
+                return result
             exact = self._exact_pair(out, obstacles, exact)
 
     def _exact_pair(self, out: np.ndarray, obstacles, exact: np.ndarray) -> np.ndarray:

@@ -105,8 +105,9 @@ class CollisionShape:
     radius: float
 
 
-def _convex_from_points(points: np.ndarray) -> tuple[coal.Convex, np.ndarray]:
-    """coal.Convex hull of points (K, 3); also returns the hull vertices (V, 3)."""
+def convex_hull(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Convex hull of points (K, 3): its vertices (V, 3) and triangles (F, 3) as vertex
+    indices, wound outward (scipy's Qhull)."""
     hull = ConvexHull(points)
     used = np.unique(hull.simplices)
     remap = np.full(points.shape[0], -1, dtype=np.int64)
@@ -117,11 +118,17 @@ def _convex_from_points(points: np.ndarray) -> tuple[coal.Convex, np.ndarray]:
     a, b, c = (vertices[faces[:, k]] for k in range(3))
     outward = np.einsum("ij,ij->i", np.cross(b - a, c - a), a - centre) > 0
     faces[~outward] = faces[~outward][:, ::-1]
+    return vertices, faces
+
+
+def _convex_from_points(points: np.ndarray) -> coal.Convex:
+    """coal.Convex hull of points (K, 3)."""
+    vertices, faces = convex_hull(points)
     point_vector = coal.StdVec_Vec3s()
     point_vector.extend(list(vertices))
     triangles = coal.StdVec_Triangle()
     triangles.extend([coal.Triangle(int(i), int(j), int(k)) for i, j, k in faces])
-    return coal.Convex(point_vector, triangles), vertices
+    return coal.Convex(point_vector, triangles)
 
 
 def _bounding_sphere(geometry: coal.CollisionGeometry) -> tuple[np.ndarray, float]:
@@ -151,8 +158,7 @@ def _as_convex(geometry: coal.CollisionGeometry) -> coal.CollisionGeometry | Non
     if isinstance(geometry, primitives + (coal.ConvexBase,)):
         return geometry
     if isinstance(geometry, coal.BVHModelBase):
-        convex, _ = _convex_from_points(np.asarray(geometry.vertices(), dtype=float))
-        return convex
+        return _convex_from_points(np.asarray(geometry.vertices(), dtype=float))
     return None
 
 
@@ -413,7 +419,7 @@ class DistanceEngine:
                 error = superquadric_mesh_error(axes, powers, vertices, faces)
                 if error <= self.mesh_tolerance:
                     break
-            geometry, _ = _convex_from_points(vertices)
+            geometry = _convex_from_points(vertices)
         geometry.computeLocalAABB()
         radius = float(np.max(axes)) if np.all(powers == 1) else float(np.linalg.norm(axes))
         record = _ObstacleShape(geometry, radius, error)
@@ -634,4 +640,5 @@ __all__ = [
     "PairDistance",
     "build_collision_shapes",
     "configure_request",
+    "convex_hull",
 ]

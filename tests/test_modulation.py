@@ -2,14 +2,12 @@
 
 import subprocess
 import sys
-import warnings
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rwoa import _kernels
 from rwoa.errors import InvalidInput
 from rwoa.modulation import (
     DEFAULT_ESCAPE_SPEED,
@@ -613,26 +611,6 @@ def test_importing_compiles_nothing():
         "assert not _kernels.modulate_points.signatures\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
-
-
-def _triple(value):
-    return 3.0 * value
-
-
-def test_kernels_compile_without_a_writable_cache_directory(monkeypatch):
-    # numba raises at decoration where no cache directory is writable (a read-only
-    # install without a writable home): rwoa._kernels then compiles in memory, silently
-    import numba
-
-    monkeypatch.setattr(numba.config, "CACHE_LOCATOR_CLASSES", "UserProvidedCacheLocator")
-    monkeypatch.setattr(numba.config, "CACHE_DIR", "")
-    with pytest.raises(RuntimeError, match="cannot cache"):
-        numba.njit(cache=True)(_triple)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        kernel = _kernels._jit(_triple)
-        assert kernel(2.0) == 6.0
-    assert type(kernel._cache).__name__ == "NullCache"
 
 
 # --- impenetrability on the margin surface -------------------------------------------------------

@@ -398,7 +398,7 @@ def test_finite_difference_rotation_derivative_of_constant_velocity():
 
 
 def test_kernel_row_holds_the_parameters_in_the_kernels_layout():
-    from rwoa import _kernels as k
+    from rwoa import _layout as k
 
     rng = np.random.default_rng(4)
     obstacle = random_obstacle(
@@ -426,7 +426,7 @@ def test_kernel_row_holds_the_parameters_in_the_kernels_layout():
 
 
 def test_with_pose_matches_a_validated_snapshot():
-    from rwoa import _kernels as k
+    from rwoa import _layout as k
 
     rng = np.random.default_rng(5)
     shape = random_obstacle(rng, reactivity=0.8, smoothing=1.5)

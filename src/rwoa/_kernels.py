@@ -2,49 +2,30 @@
 
 They implement the rules of :mod:`rwoa.modulation` (see its docstring) with scalar math,
 one obstacle at a time, and agree with its vectorized numpy reference to rounding
-(``tests/test_modulation.py``). Nothing is compiled at import: each kernel compiles on
-its first call and is cached on disk (``cache=True``: next to this file, else in the
-user's cache directory; where neither is writable, it compiles in memory, once per
-process).
+(``tests/test_modulation.py``). The numba tooling is :mod:`rwoa._numba`.
 
 Every kernel takes the obstacles as one ``(N, ROW_SIZE)`` float64 array, a row per
-obstacle in the order of the product of Eq 10 (``rwoa.Obstacle.kernel_row``):
-
-    columns  0:3   center c [m], world frame
-             3:12  rotation R (world <- obstacle), row-major
-            12:15  linear velocity v [m/s], world frame
-            15:18  angular velocity w [rad/s], world frame
-            18:21  margin-scaled semi-axes eta * a [m]
-            21:24  powers p (Eq 5), integers stored as floats
-               24  reactivity sigma (Eq 8)
-               25  smoothing rho (Eq 11)
-           26:29  true semi-axes a [m] (no margin; for the distance queries of
-                  rwoa.robot, not used here)
-
-The layout is written out here (not imported) on purpose: numba's disk cache notices
-changes to this file only.
+obstacle in the order of the product of Eq 10, in the layout of :mod:`rwoa._layout`.
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
-from pathlib import Path
-from typing import Literal
 
-import numba
 import numpy as np
 
-CENTER = 0
-ROTATION = 3
-LINEAR_VELOCITY = 12
-ANGULAR_VELOCITY = 15
-SCALED_AXES = 18
-POWERS = 21
-REACTIVITY = 24
-SMOOTHING = 25
-TRUE_AXES = 26
-ROW_SIZE = 29
+from rwoa import _layout
+from rwoa._layout import (
+    ANGULAR_VELOCITY,
+    CENTER,
+    LINEAR_VELOCITY,
+    POWERS,
+    REACTIVITY,
+    ROTATION,
+    SCALED_AXES,
+    SMOOTHING,
+)
+from rwoa._numba import drop_stale_cache, inlined, jit
 
 GAMMA_MAX = 1e250  # Gamma is clamped here far away so that Eq 9 never meets inf / inf
 _NORMAL_MIN = 1e-150  # unnormalized normals outside (_NORMAL_MIN, _NORMAL_MAX) are
@@ -58,61 +39,7 @@ _RATIO = 5  # Eq 9 factors of one obstacle
 _WORK_ROWS = 6
 
 
-def _jit(function, inline: Literal["always", "never"] = "never"):
-    """``numba.njit`` with the disk cache where a cache directory is writable, IEEE
-    arithmetic (``error_model="numpy"``: inf and nan as in the numpy reference, no
-    ZeroDivisionError checks) and no fast-math.
-
-    numba looks for one next to the source file, then in the user's cache directory, and
-    raises at decoration when it finds none (a read-only install without a writable home):
-    then the kernel compiles in memory, once per process.
-    """
-    try:
-        return numba.njit(function, cache=True, fastmath=False, error_model="numpy", inline=inline)
-    except RuntimeError as error:
-        if "cannot cache" not in str(error):
-            raise
-        return numba.njit(function, cache=False, fastmath=False, error_model="numpy", inline=inline)
-
-
-def drop_stale_cache(module_file: str, dispatcher, dependencies) -> None:
-    """Delete the disk cache of the kernels of ``module_file`` when the source of a
-    module they call into (``dependencies``) has changed since it was written.
-
-    numba invalidates a cached kernel when its own file changes, not when a kernel it
-    calls from another file does; that one's machine code is inside the cached kernel.
-    A digest of the dependencies' sources (and numba's version) is kept beside the
-    cache, as ``<module>.dependencies``; on a mismatch the module's ``.nbi`` / ``.nbc``
-    files go and the kernels compile afresh. ``dispatcher`` is any of the module's
-    kernels (it names the cache folder). Nothing happens where there is no disk cache.
-    """
-    cache = getattr(dispatcher, "_cache", None)
-    folder = getattr(cache, "_cache_path", None)
-    if not folder:
-        return
-    digest = hashlib.sha256(numba.__version__.encode())
-    for module in dependencies:
-        digest.update(Path(module.__file__).read_bytes())
-    stem = Path(module_file).stem
-    record = Path(folder) / f"{stem}.dependencies"
-    try:
-        if record.exists() and record.read_text() == digest.hexdigest():
-            return
-        for path in Path(folder).glob(f"{stem}.*"):
-            if path.suffix in (".nbi", ".nbc"):
-                path.unlink()
-        record.write_text(digest.hexdigest())
-    except OSError:  # a read-only cache folder: numba does not write there either
-        return
-
-
-def _inlined(function):
-    """:func:`_jit`, inlined into its callers (otherwise numba compiles a call, which
-    passes every array as a dozen arguments, in the innermost loops)."""
-    return _jit(function, inline="always")
-
-
-@_inlined
+@inlined
 def _obstacle_geometry(params, k, x0, x1, x2, work):
     """Eq 5-6 for obstacle ``k`` at x: stores Gamma (margin-scaled, clamped to GAMMA_MAX)
     and the unit normal in ``work[:, k]``; returns Gamma."""
@@ -180,7 +107,7 @@ def _obstacle_geometry(params, k, x0, x1, x2, work):
     return gamma
 
 
-@_inlined
+@inlined
 def _raise_odd(u, power):
     """``u^(2p-1)`` by multiplication, as the reference does."""
     if power == 1.0:
@@ -192,7 +119,7 @@ def _raise_odd(u, power):
     return u * raised
 
 
-@_inlined
+@inlined
 def _sign(value):
     if value > 0.0:
         return 1.0
@@ -201,7 +128,7 @@ def _sign(value):
     return 0.0
 
 
-@_inlined
+@inlined
 def _eq9(work, n):
     """Eq 9 outside every margin: ``omega_k = prod_{i != k} g_i / (g_k + g_i)`` with
     ``g = Gamma - 1 > 0``, into ``work[_WEIGHT]``; one division per pair."""
@@ -230,7 +157,7 @@ def _eq9(work, n):
         work[_WEIGHT, k] *= (p0 * p1) * (p2 * p3)
 
 
-@_inlined
+@inlined
 def _velocity(x0, x1, x2, f0, f1, f2, params, escape_speed, work):
     """Eq 3 at one point -> (3 floats). ``work``: (_WORK_ROWS, N) scratch."""
     n = params.shape[0]
@@ -333,7 +260,7 @@ def _velocity(x0, x1, x2, f0, f1, f2, params, escape_speed, work):
     return v0, v1, v2
 
 
-@_jit
+@jit
 def _modulate_rows(x, f, params, escape_speed, out):
     """Eq 3 at the rows of x (P, 3) with f (P, 3) into out (P, 3): the one compiled copy
     of the math, shared by both entry points."""
@@ -347,7 +274,7 @@ def _modulate_rows(x, f, params, escape_speed, out):
         out[p, 2] = v2
 
 
-@_jit
+@jit
 def modulate_point(x, f, params, escape_speed):
     """Eq 3 at one point: x (3,) [m], f (3,) [m/s], params (N, ROW_SIZE) -> (3,) [m/s].
 
@@ -358,7 +285,7 @@ def modulate_point(x, f, params, escape_speed):
     return out
 
 
-@_jit
+@jit
 def modulate_points(x, f, params, escape_speed):
     """Eq 3 at P points: x (P, 3) [m], f (P, 3) [m/s], params (N, ROW_SIZE) -> (P, 3).
 
@@ -367,3 +294,6 @@ def modulate_points(x, f, params, escape_speed):
     out = np.empty((x.shape[0], 3))
     _modulate_rows(x, f, params, escape_speed, out)
     return out
+
+
+drop_stale_cache(__file__, modulate_point, (_layout,))

@@ -64,7 +64,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rwoa import _kernels
+from rwoa import _kernels, _layout
 from rwoa._validate import finite_array, nonnegative_scalar, points
 from rwoa.errors import InvalidInput
 from rwoa.obstacles import Obstacle
@@ -109,14 +109,14 @@ class PackedObstacles(NamedTuple):
 def _pack_arrays(parameters: np.ndarray) -> PackedObstacles:
     """Derive the reference's arrays from the (N, 29) rows."""
     n = len(parameters)
-    centers = parameters[:, _kernels.CENTER : _kernels.CENTER + 3]
-    rotations = parameters[:, _kernels.ROTATION : _kernels.ROTATION + 9].reshape(n, 3, 3)
-    linear_velocities = parameters[:, _kernels.LINEAR_VELOCITY : _kernels.LINEAR_VELOCITY + 3]
-    angular_velocities = parameters[:, _kernels.ANGULAR_VELOCITY : _kernels.ANGULAR_VELOCITY + 3]
-    scaled_axes = parameters[:, _kernels.SCALED_AXES : _kernels.SCALED_AXES + 3]
-    powers = parameters[:, _kernels.POWERS : _kernels.POWERS + 3].astype(int)
-    reactivity = parameters[:, _kernels.REACTIVITY]
-    smoothing = parameters[:, _kernels.SMOOTHING]
+    centers = parameters[:, _layout.CENTER : _layout.CENTER + 3]
+    rotations = parameters[:, _layout.ROTATION : _layout.ROTATION + 9].reshape(n, 3, 3)
+    linear_velocities = parameters[:, _layout.LINEAR_VELOCITY : _layout.LINEAR_VELOCITY + 3]
+    angular_velocities = parameters[:, _layout.ANGULAR_VELOCITY : _layout.ANGULAR_VELOCITY + 3]
+    scaled_axes = parameters[:, _layout.SCALED_AXES : _layout.SCALED_AXES + 3]
+    powers = parameters[:, _layout.POWERS : _layout.POWERS + 3].astype(int)
+    reactivity = parameters[:, _layout.REACTIVITY]
+    smoothing = parameters[:, _layout.SMOOTHING]
     inv_axes = 1.0 / scaled_axes  # (N, 3)
     twice_powers = 2.0 * powers
     row_powers = powers.T.ravel().tolist()  # component-major: row i * N + k
@@ -167,10 +167,10 @@ def _stack_rows(obstacles: Sequence[Obstacle]) -> np.ndarray:
         return _NO_PARAMETERS
     rows = [o.kernel_row for o in obstacles]  # (29,) C-contiguous float64 each
     joined = b"".join(rows)  # type: ignore[arg-type]  # ndarrays are buffers
-    return np.frombuffer(joined).reshape(len(obstacles), _kernels.ROW_SIZE)
+    return np.frombuffer(joined).reshape(len(obstacles), _layout.ROW_SIZE)
 
 
-_NO_PARAMETERS = np.zeros((0, _kernels.ROW_SIZE))
+_NO_PARAMETERS = np.zeros((0, _layout.ROW_SIZE))
 _NO_PARAMETERS.flags.writeable = False
 
 
@@ -194,7 +194,7 @@ def _parameters(obstacles: Sequence[Obstacle] | PackedObstacles) -> np.ndarray:
         rows = [o.kernel_row for o in obstacles if isinstance(o, Obstacle)]
         if rows and len(rows) == len(obstacles):
             joined = b"".join(rows)  # type: ignore[arg-type]  # as in _stack_rows
-            return np.frombuffer(joined).reshape(len(rows), _kernels.ROW_SIZE)
+            return np.frombuffer(joined).reshape(len(rows), _layout.ROW_SIZE)
     if isinstance(obstacles, PackedObstacles):
         return obstacles.parameters
     return _stack_rows(_checked_obstacles(obstacles))

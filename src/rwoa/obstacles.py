@@ -10,7 +10,7 @@ so ``Gamma = 1`` on the (margin-scaled) surface, ``> 1`` outside and ``< 1`` ins
 
 Each snapshot also carries its parameters as one flat row, ``Obstacle.kernel_row``, built
 once with the snapshot, so that the modulation (:mod:`rwoa.modulation`) packs N
-snapshots with one array call. Its layout is that of :mod:`rwoa._kernels`: center (3),
+snapshots with one array call. Its layout is that of :mod:`rwoa._layout`: center (3),
 rotation row-major (9), linear velocity (3), angular velocity (3), margin-scaled axes
 (3), powers (3), reactivity, smoothing. A snapshot's arrays are not to be modified in
 place (the row would not follow).
@@ -24,11 +24,10 @@ from typing import TYPE_CHECKING, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
+from rwoa import _layout
 from rwoa._validate import finite_array, points, positive_scalar
 from rwoa.errors import InvalidInput
 from rwoa.rotations import as_rotation_matrix, matrix_to_quat_wxyz, skew
-
-_POSE_SIZE = 18  # kernel_row[:18] is the pose and velocity, kernel_row[18:] the shape
 
 
 def _vector3(field_name: str, value) -> np.ndarray:
@@ -61,7 +60,7 @@ class Obstacle:
         smoothing: ``rho > 0`` (Eq 11).
         rotation: ``R`` (world <- obstacle) of ``orientation``, (3, 3); derived.
         kernel_row: All of the above as one read-only float64 row (29,) in the layout of
-            :mod:`rwoa._kernels` (module docstring); derived.
+            :mod:`rwoa._layout`; derived.
         shape_key: ``(axes, powers)`` as bytes, a hashable key of the true shape (for
             caches of shape data); derived.
     """
@@ -196,7 +195,13 @@ class Obstacle:
         angular_velocity = np.ascontiguousarray(angular_velocity, dtype=float)
         # the C-contiguous float64 parts joined as bytes: a third of np.concatenate's cost,
         # and read-only
-        parts = (center, rotation, linear_velocity, angular_velocity, self.kernel_row[_POSE_SIZE:])
+        parts = (
+            center,
+            rotation,
+            linear_velocity,
+            angular_velocity,
+            self.kernel_row[_layout.POSE_SIZE :],
+        )
         row = np.frombuffer(b"".join(parts))  # type: ignore[arg-type]
         new = object.__new__(Obstacle)
         new.__dict__.update(

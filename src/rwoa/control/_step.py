@@ -23,7 +23,7 @@ layout of the constants below; booleans are stored as 0.0 / 1.0.
 
 numba's disk cache is invalidated by changes to this file only, but the compiled step
 contains the kernels it calls from :mod:`rwoa._kernels`, :mod:`rwoa.control.nullspace`
-and :mod:`rwoa.control.limits`: at import, :func:`rwoa._kernels.drop_stale_cache`
+and :mod:`rwoa.control.limits`: at import, :func:`rwoa._numba.drop_stale_cache`
 deletes this module's cache when one of those sources has changed.
 """
 
@@ -33,15 +33,11 @@ import math
 
 import numpy as np
 
-from rwoa import _kernels
-from rwoa._kernels import (
-    ANGULAR_VELOCITY,
-    CENTER,
-    LINEAR_VELOCITY,
-    ROW_SIZE,
-    _jit,
-    modulate_point,
-)
+from rwoa import _kernels, _layout
+from rwoa._kernels import modulate_point
+from rwoa._layout import ANGULAR_VELOCITY, CENTER, LINEAR_VELOCITY, ROW_SIZE
+from rwoa._numba import drop_stale_cache
+from rwoa._numba import jit as _jit
 from rwoa.control import limits, nullspace
 from rwoa.control.limits import outside, position_bounds, velocity_scale
 from rwoa.control.nullspace import (
@@ -476,4 +472,4 @@ def fused_step(
     return scale, blend, dv, v0, damping
 
 
-_kernels.drop_stale_cache(__file__, fused_step, (_kernels, limits, nullspace))
+drop_stale_cache(__file__, fused_step, (_kernels, _layout, limits, nullspace))

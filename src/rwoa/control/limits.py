@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rwoa._kernels import _jit
+from rwoa._numba import jit as _jit
 
 
 @_jit

@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rwoa._kernels import _jit
+from rwoa._numba import jit as _jit
 
 
 class DampedInverse(NamedTuple):

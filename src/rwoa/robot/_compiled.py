@@ -51,7 +51,11 @@ import math
 
 import numpy as np
 
-from rwoa._kernels import _inlined, _jit
+from rwoa import _layout
+from rwoa._layout import TRUE_AXES
+from rwoa._numba import drop_stale_cache
+from rwoa._numba import inlined as _inlined
+from rwoa._numba import jit as _jit
 
 # shape kinds
 SPHERE = 0  # core: the centre point
@@ -61,7 +65,6 @@ BOX = 3  # half sizes in columns 3:6
 ELLIPSOID = 4  # semi-axes in columns 3:6
 CONVEX = 5  # vertices [first, first + count) of a vertex buffer with adjacency
 
-TRUE_AXES = 26  # columns of an obstacle row (rwoa._kernels)
 
 KIND, INFLATION, HALF_LENGTH, SIZE, FIRST_VERTEX = 0, 1, 2, 3, 6
 SHAPE_JOINT, SHAPE_PLACEMENT, SPHERE_CENTER, SPHERE_RADIUS = 7, 8, 20, 23
@@ -812,3 +815,6 @@ def evaluate_pairs(
                         out[row + r, c] = record[r, c]
     _critical_jacobians(world, joint_info, shapes, out, best, influence)
     return out, pairs[:found]
+
+
+drop_stale_cache(__file__, evaluate, (_layout,))

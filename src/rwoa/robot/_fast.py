@@ -10,7 +10,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from rwoa._kernels import ROW_SIZE
+from rwoa._layout import ROW_SIZE
 from rwoa.errors import InvalidInput
 from rwoa.robot import _compiled as K
 from rwoa.robot.distance import DistanceEngine, configure_request, convex_hull

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import types
+import warnings
 
-from rwoa._kernels import drop_stale_cache
+import pytest
+
+from rwoa._numba import drop_stale_cache, jit
 
 
 def test_stale_cache_is_dropped_when_a_dependency_changes(tmp_path):
@@ -35,3 +38,23 @@ def test_stale_cache_is_dropped_when_a_dependency_changes(tmp_path):
 
 def test_no_disk_cache_is_left_alone():
     drop_stale_cache("mod.py", object(), [])  # a dispatcher without a cache: no error
+
+
+def _triple(value):
+    return 3.0 * value
+
+
+def test_kernels_compile_without_a_writable_cache_directory(monkeypatch):
+    # numba raises at decoration where no cache directory is writable (a read-only
+    # install without a writable home): rwoa._numba.jit then compiles in memory, silently
+    import numba
+
+    monkeypatch.setattr(numba.config, "CACHE_LOCATOR_CLASSES", "UserProvidedCacheLocator")
+    monkeypatch.setattr(numba.config, "CACHE_DIR", "")
+    with pytest.raises(RuntimeError, match="cannot cache"):
+        numba.njit(cache=True)(_triple)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        kernel = jit(_triple)
+        assert kernel(2.0) == 6.0
+    assert type(kernel._cache).__name__ == "NullCache"

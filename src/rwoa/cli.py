@@ -11,8 +11,9 @@ import sys
 from pathlib import Path
 
 from rwoa.errors import RwoaError
+from rwoa.methods import method_names
 
-METHOD_CHOICES = ("none", "ds", "rwoa", "apf", "neo")
+METHOD_CHOICES = method_names()
 
 
 def _print_table(rows: list[dict], columns: list[tuple[str, str]]) -> None:

@@ -65,6 +65,7 @@ from typing import NamedTuple
 import numpy as np
 
 from rwoa import _kernels, _layout
+from rwoa._kernels import modulate_point
 from rwoa._validate import finite_array, nonnegative_scalar, points
 from rwoa.errors import InvalidInput
 from rwoa.obstacles import Obstacle
@@ -187,7 +188,7 @@ def _checked_obstacles(obstacles) -> tuple[Obstacle, ...]:
     return obstacles
 
 
-def _parameters(obstacles: Sequence[Obstacle] | PackedObstacles) -> np.ndarray:
+def obstacle_rows(obstacles: Sequence[Obstacle] | PackedObstacles) -> np.ndarray:
     """The kernels' (N, 29) input; for a list or tuple of snapshots a few C calls."""
     kind = type(obstacles)
     if kind is list or kind is tuple:
@@ -605,7 +606,7 @@ def modulated_velocity_batch(
     f_x = points("f_x", f_x)
     if f_x.shape != x.shape:
         raise InvalidInput("f_x", f_x.shape, f"the shape of x, {x.shape}")
-    parameters = _parameters(obstacles)
+    parameters = obstacle_rows(obstacles)
     escape_speed = _check_escape_speed(escape_speed)
     flat_x = np.array(x.reshape(-1, 3), order="C")  # a writable C array: one specialization
     flat_f = np.array(f_x.reshape(-1, 3), order="C")
@@ -639,7 +640,7 @@ def modulated_velocity(
         raise InvalidInput("x", x, "a position of shape (3,)")
     if f_x.shape != (3,):
         raise InvalidInput("f_x", f_x, "a velocity of shape (3,)")
-    parameters = _parameters(obstacles)
+    parameters = obstacle_rows(obstacles)
     if escape_speed != DEFAULT_ESCAPE_SPEED:
         escape_speed = nonnegative_scalar("escape_speed", escape_speed)
     try:
@@ -658,7 +659,9 @@ __all__ = [
     "modulated_velocity",
     "modulated_velocity_batch",
     "modulation_matrix",
+    "modulate_point",
     "modulation_terms",
+    "obstacle_rows",
     "obstacle_weights",
     "pack_obstacles",
     "velocity_shift",

@@ -34,7 +34,6 @@ import math
 import numpy as np
 
 from rwoa import _kernels, _layout
-from rwoa._kernels import modulate_point
 from rwoa._layout import ANGULAR_VELOCITY, CENTER, LINEAR_VELOCITY, ROW_SIZE
 from rwoa._numba import drop_stale_cache
 from rwoa._numba import jit as _jit
@@ -47,7 +46,7 @@ from rwoa.control.nullspace import (
     delta_v,
 )
 from rwoa.control.params import ControllerParams
-from rwoa.modulation import DEFAULT_ESCAPE_SPEED
+from rwoa.modulation import DEFAULT_ESCAPE_SPEED, modulate_point
 
 # columns of the settings row (pack_settings)
 CRITICAL_DISTANCE = 0

@@ -51,7 +51,7 @@ from rwoa.control.nullspace import (
 from rwoa.control.params import ControllerParams
 from rwoa.ds.base import DynamicalSystem, LinearDS
 from rwoa.errors import InvalidInput
-from rwoa.modulation import _parameters, modulated_velocity
+from rwoa.modulation import modulated_velocity, obstacle_rows
 from rwoa.obstacles import Obstacle
 from rwoa.rotations import as_rotation_matrix, log_so3
 
@@ -158,7 +158,7 @@ class WholeBodyController:
             raise InvalidInput("dt", dt, "a finite control period > 0 [s]")
 
         # the obstacles' kernel rows, packed once for the distances and the modulation
-        rows = _parameters(obstacles) if obstacles else _step.NO_OBSTACLES
+        rows = obstacle_rows(obstacles) if obstacles else _step.NO_OBSTACLES
         state = robot.evaluate(
             q,
             obstacles if self._uses_distances else (),

@@ -261,6 +261,6 @@ class FastEvaluator:
 
 
 _NO_ROWS = np.zeros((0, ROW_SIZE))
-_NO_ROWS.flags.writeable = False  # like the rows of _parameters (one specialization)
+_NO_ROWS.flags.writeable = False  # like the rows of obstacle_rows (one specialization)
 _NO_EXACT = np.zeros((0, K.EXACT_COLUMNS))
 _NO_MESH = (np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.ones(1, dtype=np.int64))

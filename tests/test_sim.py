@@ -2,6 +2,7 @@
 (rwoa.sim.urdf, scene, clearance, mujoco_sim, kinematic, episode, metrics; rwoa.viz)."""
 
 import json
+from types import SimpleNamespace
 
 import mujoco
 import numpy as np
@@ -29,7 +30,7 @@ from rwoa.sim import (
     run_episode,
 )
 from rwoa.sim.metrics import metrics_json, tracking_errors
-from rwoa.sim.scene import CCD_ITERATIONS, CCD_TOLERANCE
+from rwoa.sim.scene import CCD_ITERATIONS, CCD_TOLERANCE, ee_offset_transform
 from rwoa.sim.urdf import matrix_to_rpy, rpy_to_matrix
 from rwoa.viz import plot_comparison, plot_episode
 
@@ -104,6 +105,24 @@ def test_geoms_match_pinocchio_collision_geometry(panda, pinocchio_panda):
     assert set(simulator.body_geometry_names) == set(panda.body_geometries)
     assert simulator.joint_names == panda.joint_names
     assert model.nq == panda.dof  # the fingers are locked (fixed), not simulated
+
+
+def test_ee_offset_transform_accepts_every_documented_form():
+    rotation = rpy_to_matrix([0.3, -0.2, 0.1])
+    expected = np.eye(4)
+    expected[:3, :3], expected[:3, 3] = rotation, [0.1, 0.2, 0.3]
+    np.testing.assert_array_equal(ee_offset_transform(None), np.eye(4))
+    np.testing.assert_array_equal(ee_offset_transform([0.1, 0.2, 0.3])[:3, 3], [0.1, 0.2, 0.3])
+    np.testing.assert_array_equal(ee_offset_transform(expected), expected)
+    for pose in (
+        SimpleNamespace(rotation=rotation, translation=[0.1, 0.2, 0.3]),
+        SimpleNamespace(rotation=rotation, position=[0.1, 0.2, 0.3]),
+    ):
+        np.testing.assert_array_equal(ee_offset_transform(pose), expected)
+    with pytest.raises(InvalidInput, match="robot.ee_offset"):
+        ee_offset_transform(SimpleNamespace(rotation=rotation))
+    with pytest.raises(InvalidInput, match="robot.ee_offset"):
+        ee_offset_transform(np.zeros(2))
 
 
 def test_fk_and_geom_poses_match_pinocchio(panda, pinocchio_panda):

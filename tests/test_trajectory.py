@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pytest
 
+from rwoa.errors import InvalidInput
 from rwoa.obstacles import ConstantAngularVelocity, ConstantVelocity, MovingObstacle, Obstacle
 from rwoa.robot import load_robot
 from rwoa.sim import (
@@ -133,3 +134,11 @@ def test_recompute_superquadric_obstacle(panda, tmp_path):
     assert episode.physics.clearance.min() < 0 < episode.physics.clearance.max()
     np.testing.assert_allclose(recomputed.ee, episode.physics.ee_clearance, atol=1e-4)
     np.testing.assert_allclose(recomputed.body, episode.physics.body_clearance, atol=1e-4)
+
+    without_resolution = dict(episode.meta, obstacle_mesh_resolution=None)
+    path = tmp_path / "no_resolution.npz"
+    with np.load(tmp_path / "t.npz") as data:
+        arrays = {key: data[key] for key in data.files}
+    np.savez(path, **dict(arrays, meta=np.array(json.dumps(without_resolution))))
+    with pytest.raises(InvalidInput, match="meta.obstacle_mesh_resolution"):
+        recompute_clearances(path)

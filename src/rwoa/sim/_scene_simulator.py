@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -20,6 +21,9 @@ from rwoa.obstacles import MovingObstacle
 from rwoa.sim.base import Clearance, PhysicsLog, SimOptions, SimState
 from rwoa.sim.clearance import ClearanceProbe
 from rwoa.sim.scene import build_scene
+
+if TYPE_CHECKING:
+    from rwoa.robot.model import RobotModel
 
 
 class SceneSimulator:
@@ -33,7 +37,7 @@ class SceneSimulator:
 
     def __init__(
         self,
-        robot,
+        robot: RobotModel,
         obstacles: Sequence[MovingObstacle] = (),
         options: SimOptions | None = None,
     ):

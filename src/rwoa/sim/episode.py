@@ -11,20 +11,24 @@ controller's own kinematics) and the ``meta`` record of ``trajectory.npz``.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from tqdm import tqdm
 
 from rwoa._validate import finite_array, positive_scalar
 from rwoa.errors import InvalidInput
-from rwoa.obstacles import MovingObstacle
+from rwoa.obstacles import MovingObstacle, Obstacle
 from rwoa.sim.base import PhysicsLog, SimOptions, Simulator
 from rwoa.sim.kinematic import KinematicSimulator
 from rwoa.sim.mujoco_sim import MujocoSimulator
 from rwoa.sim.scene import ee_offset_transform
+
+if TYPE_CHECKING:
+    from rwoa.robot.model import RobotModel
 
 SIMULATORS = {"mujoco": MujocoSimulator, "kinematic": KinematicSimulator}
 
@@ -32,6 +36,23 @@ SIMULATORS = {"mujoco": MujocoSimulator, "kinematic": KinematicSimulator}
 def _whole_multiple(ratio: float) -> int | None:
     count = int(round(ratio))
     return count if count >= 1 and abs(count - ratio) <= 1e-6 * max(1.0, ratio) else None
+
+
+class StepController(Protocol):
+    """What :func:`run_episode` calls once per control step (``reset()`` is optional)."""
+
+    def step(
+        self, q: np.ndarray, t: float, obstacles: Sequence[Obstacle], dt: float, /
+    ) -> np.ndarray:
+        """The joint-velocity command (n,) [rad/s] for the measured ``q`` (n,) at ``t`` [s],
+        the obstacles' snapshots at ``t`` and the control period ``dt`` [s]."""
+        ...
+
+
+class HasEpisodeSetup(Protocol):
+    """A scenario: anything that builds an :class:`EpisodeSetup` for a robot."""
+
+    def episode_setup(self, robot: RobotModel, /) -> EpisodeSetup: ...
 
 
 @dataclass(frozen=True)
@@ -137,7 +158,12 @@ class Episode:
         return self.setup.control_rate_hz
 
 
-def _make_simulator(simulator, robot, setup: EpisodeSetup, options: SimOptions | None):
+def _make_simulator(
+    simulator: Simulator | str,
+    robot: RobotModel,
+    setup: EpisodeSetup,
+    options: SimOptions | None,
+) -> tuple[Simulator, str]:
     if isinstance(simulator, str):
         if simulator not in SIMULATORS:
             raise InvalidInput("simulator", simulator, f"one of {sorted(SIMULATORS)}")
@@ -149,11 +175,11 @@ def _make_simulator(simulator, robot, setup: EpisodeSetup, options: SimOptions |
     return simulator, getattr(simulator, "name", type(simulator).__name__)
 
 
-def _robot_name(robot, setup: EpisodeSetup) -> str:
+def _robot_name(robot: RobotModel, setup: EpisodeSetup) -> str:
     return setup.robot_name or getattr(robot, "name", None) or Path(robot.urdf_path).stem
 
 
-def episode_meta(robot, simulator, robot_name: str) -> dict[str, Any]:
+def episode_meta(robot: RobotModel, simulator: Simulator, robot_name: str) -> dict[str, Any]:
     """The ``meta`` record: what it takes to recompute every clearance from the log."""
     scene = getattr(simulator, "scene", None)
     locked = scene.locked if scene is not None else dict(robot.locked)
@@ -179,9 +205,9 @@ def episode_meta(robot, simulator, robot_name: str) -> dict[str, Any]:
 
 
 def run_episode(
-    robot,
-    controller,
-    setup,
+    robot: RobotModel,
+    controller: StepController,
+    setup: EpisodeSetup | HasEpisodeSetup | tuple[Any, ...],
     simulator: Simulator | str = "mujoco",
     *,
     method: str = "",

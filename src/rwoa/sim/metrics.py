@@ -24,11 +24,14 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from rwoa._validate import positive_scalar
+
+if TYPE_CHECKING:
+    from rwoa.sim.episode import Episode
 
 METRIC_FIELDS = (
     "method",
@@ -80,7 +83,7 @@ def rotation_angle(rotation_error: np.ndarray) -> np.ndarray:
     return np.arctan2(np.linalg.norm(vee, axis=-1) / 2.0, cos)
 
 
-def tracking_errors(episode) -> tuple[np.ndarray, np.ndarray] | None:
+def tracking_errors(episode: Episode) -> tuple[np.ndarray, np.ndarray] | None:
     """(T,) position errors [m] and (T,) orientation errors [rad] to the target, or None."""
     setup = episode.setup
     if setup.target_position is None:
@@ -102,7 +105,7 @@ def _minimum(values: np.ndarray) -> float | None:
     return _finite_or_none(np.min(values)) if values.size else None
 
 
-def compute_metrics(episode, tolerances: Tolerances | None = None) -> dict[str, Any]:
+def compute_metrics(episode: Episode, tolerances: Tolerances | None = None) -> dict[str, Any]:
     """The metrics.json dictionary of an :class:`~rwoa.sim.episode.Episode`."""
     tolerances = Tolerances() if tolerances is None else tolerances
     physics = episode.physics

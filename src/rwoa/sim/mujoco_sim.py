@@ -13,10 +13,18 @@ between joints perturbs it.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
 import mujoco
 import numpy as np
 
+from rwoa.obstacles import MovingObstacle
 from rwoa.sim._scene_simulator import SceneSimulator
+from rwoa.sim.base import SimOptions
+
+if TYPE_CHECKING:
+    from rwoa.robot.model import RobotModel
 
 
 class MujocoSimulator(SceneSimulator):
@@ -30,7 +38,12 @@ class MujocoSimulator(SceneSimulator):
 
     name = "mujoco"
 
-    def __init__(self, robot, obstacles=(), options=None):
+    def __init__(
+        self,
+        robot: RobotModel,
+        obstacles: Sequence[MovingObstacle] = (),
+        options: SimOptions | None = None,
+    ) -> None:
         super().__init__(robot, obstacles, options)
         self.velocity_gain = np.zeros(len(self.joint_names))  # (n,) kv [N m s/rad], per reset
 

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -45,6 +46,9 @@ from rwoa.obstacles import Obstacle
 from rwoa.rotations import matrix_to_quat_wxyz
 from rwoa.sim.base import SimOptions
 from rwoa.sim.urdf import PreparedUrdf, prepare_urdf
+
+if TYPE_CHECKING:
+    from rwoa.robot.model import RobotModel
 
 CCD_ITERATIONS = 500
 CCD_TOLERANCE = 1e-8
@@ -94,7 +98,7 @@ class Scene:
         return tuple(n for n, ee in zip(self.geometry_names, self.is_ee, strict=True) if not ee)
 
 
-def ee_offset_transform(offset) -> np.ndarray:
+def ee_offset_transform(offset: object) -> np.ndarray:
     """The robot's EE offset as a 4x4 transform in the EE frame.
 
     Accepts ``None`` (identity), a translation (3,) [m], a 4x4 matrix, or an object with
@@ -105,8 +109,10 @@ def ee_offset_transform(offset) -> np.ndarray:
         return transform
     if hasattr(offset, "rotation"):
         position = getattr(offset, "translation", None)
-        if position is None:
+        if position is None and hasattr(offset, "position"):
             position = offset.position
+        if position is None:
+            raise InvalidInput("robot.ee_offset", offset, "a pose with a translation or position")
         transform[:3, :3] = np.asarray(offset.rotation, dtype=float)
         transform[:3, 3] = np.asarray(position, dtype=float)
         return transform
@@ -139,7 +145,9 @@ def _subtree(prepared: PreparedUrdf, root_link: str) -> set[str]:
     return links
 
 
-def _classify(robot, prepared: PreparedUrdf, ee_body: str) -> list[tuple[str, str, bool]]:
+def _classify(
+    robot: RobotModel, prepared: PreparedUrdf, ee_body: str
+) -> list[tuple[str, str, bool]]:
     """(link, geometry name, is_ee) for every measured geometry, in URDF order."""
     all_names = {n for names in prepared.link_geometries.values() for n in names}
     ee_geometries = getattr(robot, "ee_geometries", None)
@@ -204,7 +212,7 @@ def _add_obstacle(
     )
 
 
-def build_scene(robot, obstacles: Sequence[Obstacle], options: SimOptions) -> Scene:
+def build_scene(robot: RobotModel, obstacles: Sequence[Obstacle], options: SimOptions) -> Scene:
     """Build the MuJoCo model of ``robot`` with the obstacle shapes ``obstacles``.
 
     Args:

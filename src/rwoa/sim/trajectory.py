@@ -26,13 +26,21 @@ robot meshes are their convex hulls, as in MuJoCo.
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
+from types import ModuleType
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
 from rwoa.errors import InvalidInput
+
+if TYPE_CHECKING:
+    import coal as coal_types
+    import pinocchio as pin_types
+
+    from rwoa.sim.episode import Episode
 
 TRAJECTORY_KEYS = (
     "t",
@@ -62,7 +70,7 @@ class Trajectory:
     meta: dict[str, Any]
 
 
-def save_trajectory(path: str | Path, episode) -> Path:
+def save_trajectory(path: str | Path, episode: Episode) -> Path:
     """Write ``episode`` (an :class:`~rwoa.sim.episode.Episode`) to ``path`` (.npz)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -125,29 +133,39 @@ def _quat_to_matrix(quat: np.ndarray) -> np.ndarray:
     )
 
 
-def _coal_convex(coal, vertices: np.ndarray):
+def _coal_convex(coal: ModuleType, vertices: np.ndarray) -> coal_types.Convex:
     points = coal.StdVec_Vec3s()
     points.extend([np.asarray(v, dtype=float) for v in vertices])
     return coal.Convex.convexHull(points, False, "Qt")
 
 
-def _obstacle_shape(coal, axes: np.ndarray, powers: np.ndarray, resolution):
+def _obstacle_shape(
+    coal: ModuleType, axes: np.ndarray, powers: np.ndarray, resolution: int | None
+) -> coal_types.ShapeBase:
     if np.all(powers == 1):
         return coal.Ellipsoid(*[float(a) for a in axes])
     from rwoa.geometry import superquadric_mesh
 
+    if resolution is None:
+        raise InvalidInput(
+            "meta.obstacle_mesh_resolution", None, "a mesh resolution for superquadric obstacles"
+        )
     vertices, _ = superquadric_mesh(axes, powers.astype(int), resolution=int(resolution))
     return _coal_convex(coal, vertices)
 
 
-def _robot_shape(coal, geometry):
+def _robot_shape(
+    coal: ModuleType, geometry: coal_types.CollisionGeometry
+) -> coal_types.CollisionGeometry:
     if isinstance(geometry, coal.BVHModelBase):
         geometry.buildConvexHull(True, "Qt")
         return geometry.convex
     return geometry
 
 
-def _set_joint(model, q: np.ndarray, joint_id: int, value) -> None:
+def _set_joint(
+    model: pin_types.Model, q: np.ndarray, joint_id: int, value: float | Sequence[float]
+) -> None:
     """Write a joint value: a number, or the joint's own ``nq`` coordinates (a list)."""
     joint = model.joints[joint_id]
     values = np.asarray(value, dtype=float).reshape(-1)

@@ -138,7 +138,7 @@ def _origin_matrix(element: ET.Element | None) -> np.ndarray:
     return transform
 
 
-def locked_coordinate(kind: str, value) -> float:
+def locked_coordinate(kind: str, value: float | Sequence[float]) -> float:
     """The joint coordinate [rad or m] of a locked value: a number, or Pinocchio's
     ``[cos, sin]`` of a continuous joint."""
     values = np.asarray(value, dtype=float).reshape(-1)

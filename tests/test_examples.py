@@ -1,43 +1,128 @@
-"""Every example runs (headless, small settings)."""
+"""Every example runs as a newcomer runs it: ``python examples/NAME.py --headless``.
 
-import importlib.util
+Each example of ``examples/`` has a case below: its extra (small) arguments and what its
+output must show. A new example without a case fails ``test_every_example_has_a_case``.
+The runs are end-to-end (seconds each), hence ``slow``; the checks that every example is
+covered and has ``main()`` and ``--headless`` are fast.
+"""
+
+from __future__ import annotations
+
+import ast
 import json
+import os
+import re
+import subprocess
+import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import NamedTuple
+
+import pytest
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
-def load_example(name: str):
-    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+class Case(NamedTuple):
+    args: tuple[str, ...]  # after --headless; "{out}" is replaced by a scratch directory
+    check: Callable[[str, Path], None]  # (stdout, out directory) -> asserts
 
 
-def test_every_example_is_covered():
-    assert {p.stem for p in EXAMPLES.glob("*.py")} == {"lasa_seds", "panda_seds_reach"}
+def _check_lasa_seds(stdout: str, out: Path) -> None:
+    assert re.search(r"^\s*Worm\b", stdout, re.MULTILINE), stdout
+    assert "all starts converged: True" in stdout
+    assert any(out.glob("*.png")) and any(out.glob("*.json"))
 
 
-def test_lasa_seds_example(tmp_path):
-    module = load_example("lasa_seds")
-    args = [
-        "--headless",
-        "--shapes",
-        "Worm",
-        "--objectives",
-        "likelihood",
-        "--random-starts",
-        "10",
-        "--out",
-        str(tmp_path),
-    ]
-    assert module.main(args) in (0, None)
-    assert any(tmp_path.glob("*.png")) and any(tmp_path.glob("*.json"))
-
-
-def test_panda_seds_reach_example(tmp_path, capsys):
-    module = load_example("panda_seds_reach")
-    assert module.main(["--headless", "--out", str(tmp_path)]) == 0
-    summary = json.loads(capsys.readouterr().out)
+def _check_panda_seds_reach(stdout: str, out: Path) -> None:
+    summary = json.loads(stdout)
     assert summary["reached"] and not summary["collision"]
-    assert (tmp_path / "panda_reach_seds.npz").is_file()
+    assert (out / "panda_reach_seds.npz").is_file()
+
+
+def _check_panda_moving_obstacle(stdout: str, out: Path) -> None:
+    clearance = float(re.search(r"minimum clearance (-?[\d.]+) m", stdout).group(1))
+    error = float(re.search(r"distance to the target ([\d.]+) m", stdout).group(1))
+    assert clearance > 0.02 and "no collision" in stdout
+    assert error < 0.05
+
+
+def _check_xarm7_urdf(stdout: str, out: Path) -> None:
+    assert "RobotModel(name='UF_ROBOT', dof=7" in stdout
+    assert "EE portion: link7;" in stdout
+    moved = float(re.search(r"EE moved ([\d.]+) m", stdout).group(1))
+    clearance = float(re.search(r"minimum clearance (-?[\d.]+) m", stdout).group(1))
+    assert moved > 0.1 and clearance > 0.0
+
+
+def _check_panda_trajectory_npz(stdout: str, out: Path) -> None:
+    assert stdout.startswith("panda: 1001 samples, 1 obstacle(s)")
+    recorded = re.findall(
+        r"(min_\w+): metrics.json ([-+][\d.]+) m, recomputed ([-+][\d.]+)", stdout
+    )
+    assert [key for key, _, _ in recorded] == [
+        "min_clearance_m",
+        "min_ee_clearance_m",
+        "min_body_clearance_m",
+    ]
+    for _, metrics_value, recomputed in recorded:
+        assert abs(float(metrics_value) - float(recomputed)) < 2e-5
+    assert ": agree" in stdout
+
+
+CASES: dict[str, Case] = {
+    "lasa_seds": Case(
+        (
+            "--shapes",
+            "Worm",
+            "--objectives",
+            "likelihood",
+            "--random-starts",
+            "10",
+            "--out",
+            "{out}",
+        ),
+        _check_lasa_seds,
+    ),
+    "panda_seds_reach": Case(("--out", "{out}"), _check_panda_seds_reach),
+    "panda_moving_obstacle": Case((), _check_panda_moving_obstacle),
+    "xarm7_urdf": Case((), _check_xarm7_urdf),
+    "panda_trajectory_npz": Case((), _check_panda_trajectory_npz),
+}
+
+DISCOVERED = sorted(p.stem for p in EXAMPLES.glob("*.py"))
+
+
+def test_every_example_has_a_case():
+    missing = sorted(set(DISCOVERED) - set(CASES))
+    assert not missing, f"examples without a case in tests/test_examples.py: {missing}"
+    assert sorted(set(CASES) - set(DISCOVERED)) == [], "cases for examples that are gone"
+
+
+@pytest.mark.parametrize("name", DISCOVERED)
+def test_example_has_main_and_headless(name):
+    tree = ast.parse((EXAMPLES / f"{name}.py").read_text())
+    functions = {node.name for node in tree.body if isinstance(node, ast.FunctionDef)}
+    assert "main" in functions, f"examples/{name}.py has no main()"
+    strings = {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)}
+    assert "--headless" in strings, f"examples/{name}.py takes no --headless"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", DISCOVERED)
+def test_example_runs_headless(name, tmp_path):
+    case = CASES.get(name)
+    if case is None:
+        pytest.fail(f"examples/{name}.py has no case in tests/test_examples.py")
+    out = tmp_path / "out"
+    args = [arg.replace("{out}", str(out)) for arg in case.args]
+    result = subprocess.run(
+        [sys.executable, str(EXAMPLES / f"{name}.py"), "--headless", *args],
+        cwd=tmp_path,
+        env={**os.environ, "MPLBACKEND": "Agg"},
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert result.returncode == 0, f"exit {result.returncode}\n{result.stdout}\n{result.stderr}"
+    case.check(result.stdout, out)

@@ -24,8 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from rwoa.ds.demos import box_starts, convergence, load_lasa, reproduction_errors
-from rwoa.ds.plot import plot_streamlines
-from rwoa.ds.seds import OBJECTIVES, SEDS, fit_seds
+from rwoa.ds.seds import OBJECTIVES, SEDS
+from rwoa.ds.seds_fit import fit_seds
+from rwoa.viz.streamlines import plot_streamlines
 
 DEFAULT_SHAPES = ("Angle", "CShape", "GShape", "JShape", "Leaf_1", "Sine", "Sshape", "Worm")
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from rwoa.ds import fit_seds
-from rwoa.experiments import run_scenario
+from rwoa.scenario_run import run_scenario
 
 TARGET = np.array([0.399, 0.6, 0.295])
 START = np.array([0.399, 0.0, 0.345])

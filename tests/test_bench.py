@@ -1,4 +1,5 @@
-"""Randomized benchmark suite (rwoa.bench.generate, backends, suite)."""
+"""Randomized benchmark suite: drawing scenarios (rwoa.bench.generate), backends, running
+the suite (rwoa.bench.suite) and its report (rwoa.bench.report)."""
 
 import functools
 import json
@@ -10,36 +11,20 @@ import tomllib
 import numpy as np
 import pytest
 
-from rwoa.bench import generate
 from rwoa.bench.backends import LocalBackend, RayBackend, import_ray, make_backend
 from rwoa.bench.generate import (
-    BODY_POINTS,
     CATEGORIES,
     SuiteConfig,
-    ds_path,
     generate_scenario,
     generate_scenarios,
-    nominal_path,
     scenario_id,
     scenario_rng,
-    toml_text,
 )
-from rwoa.bench.suite import (
-    DEFAULT_METHODS,
-    TIMING_COLUMNS,
-    comparable,
-    failure_mode,
-    flatten_metrics,
-    read_results_csv,
-    result_columns,
-    run_suite,
-    write_results_csv,
-)
+from rwoa.bench.panda_geometry import BODY_POINTS
+from rwoa.bench.results import comparable, read_results_csv, result_columns
+from rwoa.bench.suite import DEFAULT_METHODS, run_suite
 from rwoa.errors import InvalidInput, RwoaError
-from rwoa.obstacles import Obstacle
 from rwoa.robot import load_robot
-from rwoa.rotations import quat_wxyz_to_matrix
-from rwoa.sim import METRIC_FIELDS
 
 
 @pytest.fixture(scope="module")
@@ -58,26 +43,6 @@ def quick_suite(tmp_path_factory):
 
 
 # --- configuration and seeding -----------------------------------------------------------
-def test_config_validates_and_quick_shortens():
-    for changes in (
-        {"duration_s": -1.0},
-        {"physics_rate_hz": 250.0},
-        {"physics_rate_hz": 550.0},
-        {"obstacle_count": (0, 5)},
-        {"semi_axis_m": (0.3, 0.1)},
-        {"static_probability": 1.5},
-        {"robot": "talos_left_arm"},
-        {"start_spread_rad": (0.1,) * 6},
-        {"min_contact_time_s": 7.0},
-    ):
-        with pytest.raises(InvalidInput):
-            SuiteConfig(**changes)
-    quick = SuiteConfig.quick()
-    assert quick.duration_s == 3.0 and quick.ds_gain == 2.0
-    assert SuiteConfig.quick(physics_rate_hz=1000.0).physics_rate_hz == 1000.0
-    assert json.loads(json.dumps(SuiteConfig().to_dict()))["semi_axis_m"] == [0.05, 0.25]
-
-
 def test_scenario_rng_is_per_scenario():
     assert scenario_id(7) == "s0007"
     a = scenario_rng(0, 5).random(4)
@@ -99,63 +64,6 @@ def test_same_seed_same_scenarios_in_any_order(panda):
     assert other_seed["table"] != first[2]["table"]
 
 
-def test_ds_path_closed_form():
-    path = ds_path(np.array([1.0, 0.0, 0.0]), np.zeros(3), 2.0, np.array([0.0, 0.5]))
-    np.testing.assert_allclose(path, [[1.0, 0.0, 0.0], [math.exp(-1.0), 0.0, 0.0]])
-
-
-def test_nominal_path_tracks_the_straight_line(panda):
-    q0 = np.asarray(panda.q_default, dtype=float)
-    pose = panda.ee_pose(q0)
-    target = pose.position + np.array([0.0, 0.25, -0.1])
-    path = nominal_path(panda, q0, target, 1.0, 6.0)
-    assert path.converged
-    ee = np.array([panda.ee_position(q) for q in path.q])
-    np.testing.assert_allclose(ee, path.ee_position, atol=5e-3)  # on the line at all times
-    np.testing.assert_allclose(ee[-1], target, atol=2e-3)
-    rotations = [panda.ee_pose(q).rotation for q in path.q[::25]]
-    for rotation in rotations:  # constant orientation
-        np.testing.assert_allclose(rotation, pose.rotation, atol=5e-3)
-    # straight: every point is on the segment start-target
-    direction = (target - pose.position) / np.linalg.norm(target - pose.position)
-    offsets = path.ee_position - pose.position
-    np.testing.assert_allclose(offsets - np.outer(offsets @ direction, direction), 0, atol=1e-12)
-
-
-def test_robot_chain_bounds_all_geometry(panda):
-    """The polyline bound used to skip exact distance checks holds (seeded draws)."""
-    rng = np.random.default_rng(11)
-    lower, upper = np.asarray(panda.q_lower), np.asarray(panda.q_upper)
-    probe_axes = (1e-3, 1e-3, 1e-3)
-    for _ in range(300):
-        q = np.clip(np.asarray(panda.q_default) + rng.uniform(-1.5, 1.5, 7), lower, upper)
-        chain = generate._robot_chain(panda, q)
-        points = rng.uniform([-0.9, -0.9, -0.3], [0.9, 0.9, 1.3], size=(3, 3))
-        bounds = generate._chain_distance(points, chain) - generate._CHAIN_RADIUS
-        for point, bound in zip(points, bounds, strict=True):
-            true = panda.clearance(q, [Obstacle(center=point, axes=probe_axes)]).minimum + 1e-3
-            assert true >= bound - 1e-9
-
-
-def test_base_gap_is_a_lower_bound():
-    """The support-function bound of the base check never exceeds the exact distance."""
-    rng = np.random.default_rng(5)
-    for _ in range(200):
-        rotation = quat_wxyz_to_matrix(rng.normal(size=4))
-        axes = rng.uniform(0.05, 0.25, 3)
-        center = rng.uniform([-1, -1, -0.5], [1, 1, 1.2])
-        gap = generate._base_gap(center[None, :], rotation, axes)[0]
-        # exact: sample the ellipsoid surface densely
-        u = rng.normal(size=(4000, 3))
-        u /= np.linalg.norm(u, axis=1, keepdims=True)
-        surface = center + (u * axes) @ rotation.T
-        exact = min(
-            np.min(generate._segment_distance(surface, start, end)) - radius
-            for start, end, radius in generate._BASE_CAPSULES
-        )
-        assert gap <= exact + 1e-9
-
-
 def test_toml_round_trip(panda, tmp_path):
     scenario = generate_scenario(panda, 0, 1)
     text = scenario.to_toml()
@@ -172,9 +80,6 @@ def test_toml_round_trip(panda, tmp_path):
     for a, b in zip(setup_file.obstacles, setup_direct.obstacles, strict=True):
         np.testing.assert_array_equal(a.at(1.3).center, b.at(1.3).center)
         np.testing.assert_array_equal(a.shape.margin, b.shape.margin)
-    assert toml_text({"a": 1.5, "b": {"c": [1, 2]}, "d": [{"e": "x"}]}) == (
-        'a = 1.5\n\n[b]\nc = [1, 2]\n\n[[d]]\ne = "x"\n'
-    )
 
 
 def test_generated_scenarios_meet_the_contract(panda):
@@ -229,19 +134,6 @@ def test_generated_scenarios_meet_the_contract(panda):
         assert np.min(np.minimum(measured.ee, measured.body)) > config.spawn_clearance_m
 
 
-def test_base_capsules_contain_links_0_and_1(panda):
-    rng = np.random.default_rng(2)
-    for _ in range(200):  # a point outside the capsules is outside links 0-1
-        point = rng.uniform([-0.4, -0.4, -0.2], [0.4, 0.4, 0.6])
-        gap = generate._base_gap(point[None, :], np.eye(3), np.zeros(3))[0]
-        if gap <= 0:
-            continue
-        probe = Obstacle(center=point, axes=(1e-3, 1e-3, 1e-3))
-        q = np.clip(rng.uniform(-3, 3, 7), panda.q_lower, panda.q_upper)
-        pairs = panda.pair_distances(q, [probe])
-        assert min(p.distance for p in pairs if p.link == "panda_link1") > -1e-3
-
-
 def test_obstacles_never_touch_the_base(panda):
     """Links 0-1 cannot dodge: no obstacle comes near link 1 during the episode (link 0
     is not in the distance model; the capsule test above covers its shape)."""
@@ -274,61 +166,6 @@ def test_missing_ray_says_how_to_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
     with pytest.raises(RwoaError, match="pip install"):
         import_ray()
-
-
-# --- one run's row ------------------------------------------------------------------------
-def test_flatten_and_columns():
-    assert flatten_metrics({"a": 1, "step_time_us": {"median": 2.0, "p99": 3.0}}) == {
-        "a": 1,
-        "step_time_us_median": 2.0,
-        "step_time_us_p99": 3.0,
-    }
-    columns = result_columns()
-    assert len(set(columns)) == len(columns)
-    assert columns[:4] == ("scenario_id", "category", "seed", "method")
-    for name in METRIC_FIELDS:
-        if name == "step_time_us":
-            assert {"step_time_us_median", "step_time_us_p99", "step_time_us_max"} <= set(columns)
-        else:
-            assert name in columns
-    assert set(TIMING_COLUMNS) <= set(columns)
-
-
-def test_failure_mode_classes():
-    base = {"error": None, "collision": False, "reached": True}
-    assert failure_mode(base) == ""
-    assert failure_mode(dict(base, error="ValueError: x")) == "error"
-    hit = dict(base, collision=True, collision_part="body", collision_obstacle_speed_mps=1.8)
-    assert failure_mode(dict(hit, warning_time_s=0.1)) == (
-        "body hit by a fast (>= 1 m/s) obstacle with < 0.3 s warning"
-    )
-    assert failure_mode(dict(hit, collision_part="ee", collision_obstacle_speed_mps=0.0)) == (
-        "EE hit by a static obstacle"
-    )
-    missed = dict(base, reached=False, final_position_error_m=0.2, joint_limit_fraction=0.0)
-    assert failure_mode(dict(missed, stalled=True)) == "EE stalls (local minimum)"
-    assert failure_mode(dict(missed, stalled=True, joint_limit_fraction=0.9)) == (
-        "EE stalls at joint limits"
-    )
-    assert failure_mode(dict(missed, stalled=False)) == "EE still moving at the end (too slow)"
-    assert failure_mode(dict(missed, final_position_error_m=0.005)) == "orientation not reached"
-
-
-def test_results_csv_round_trip(tmp_path):
-    row = dict.fromkeys(result_columns())
-    row.update(
-        scenario_id="s0003",
-        category="body",
-        seed=0,
-        method="rwoa",
-        collision=True,
-        reached=False,
-        min_clearance_m=-0.123456789012345,
-        joints_at_limit="panda_joint4;panda_joint6",
-        step_time_us_p99=812.5,
-    )
-    path = write_results_csv(tmp_path / "r.csv", [row])
-    assert read_results_csv(path) == [row]
 
 
 # --- the suite ----------------------------------------------------------------------------

@@ -7,7 +7,12 @@ import sys
 import numpy as np
 import pytest
 
-from rwoa.cli import main
+from rwoa.cli import learn_ds_command, main
+from rwoa.ds.base import CallableDS
+from rwoa.ds.demos import rollout
+from rwoa.ds.seds import load_seds
+from rwoa.errors import InvalidInput
+from rwoa.methods import PAPER_METHODS, method_names
 
 SHORT_SCENARIO = """
 name = "short"
@@ -124,3 +129,67 @@ def test_user_mistakes_are_one_line_errors(tmp_path):
 
     result = run_cli("bench", "suite", "--methods", "rwoa,teleport", "--out", str(tmp_path))
     assert result.returncode == 2 and "teleport" in result.stderr
+
+
+def test_method_choices_come_from_the_registry(capsys):
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    out = capsys.readouterr().out
+    assert "{" + ",".join(method_names()) + "}" in out
+    with pytest.raises(SystemExit):
+        main(["bench", "suite", "--help"])
+    assert ",".join(method_names()) in capsys.readouterr().out.replace("\n", "").replace(" ", "")
+    with pytest.raises(SystemExit):
+        main(["paper", "--help"])
+    assert f"Run {', '.join(PAPER_METHODS[:-1])} and {PAPER_METHODS[-1]}" in (
+        " ".join(capsys.readouterr().out.split())
+    )
+
+
+DT = 0.02  # [s]
+TARGET_2D = np.array([0.3, -0.2])
+
+
+@pytest.fixture(scope="module")
+def demos_2d() -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Curved 2-D demonstrations: z1' = -z1, z2' = -2 z2 + 1.5 z1^2 around TARGET_2D."""
+
+    def curved(x: np.ndarray) -> np.ndarray:
+        z = x - TARGET_2D
+        return np.stack([-z[..., 0], -2.0 * z[..., 1] + 1.5 * z[..., 0] ** 2], axis=-1)
+
+    true_ds = CallableDS(curved, TARGET_2D)
+    starts = np.array([[2.0, 0.5], [1.8, -0.8], [2.2, 1.2], [1.5, 1.6]]) + TARGET_2D
+    trajectories = list(rollout(true_ds, starts, DT, 400))  # 8 s: ends within 1e-3 of x*
+    return trajectories, [true_ds(t) for t in trajectories]
+
+
+@pytest.mark.slow
+def test_learn_ds_command_writes_model_and_plot(tmp_path, demos_2d, capsys):
+    trajectories, _ = demos_2d
+    demos = tmp_path / "demos.npz"
+    np.savez(demos, **{f"traj_{i}": t for i, t in enumerate(trajectories)})
+    summary = learn_ds_command(
+        str(demos),
+        components=2,
+        out=str(tmp_path / "model.npz"),
+        objective="mse",
+        dt=DT,
+        plot=str(tmp_path / "streamlines.png"),
+    )
+    assert summary["components"] == 2 and summary["dimension"] == 2
+    assert summary["dtw_distance"] < 0.05
+    assert (tmp_path / "streamlines.png").stat().st_size > 10_000
+    json.dumps(summary)
+    model = load_seds(tmp_path / "model.npz")
+    np.testing.assert_allclose(model.attractor, summary["attractor"])
+    with pytest.raises(InvalidInput, match="--dt"):
+        indexed = tmp_path / "indexed.csv"
+        indexed.write_text("id,index,x,y\n0,0,1,1\n0,1,0,0\n")
+        learn_ds_command(str(indexed), 1, str(tmp_path / "m.npz"), "mse", None, None)
+    # through the command line: the summary is printed as JSON
+    demos = tmp_path / "demos.npz"
+    out = tmp_path / "cli_model.npz"
+    argv = ["learn-ds", str(demos), "--components", "1", "--objective", "mse"]
+    assert main([*argv, "--dt", str(DT), "--out", str(out)]) == 0
+    assert json.loads(capsys.readouterr().out)["model"] == str(out)

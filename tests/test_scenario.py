@@ -3,6 +3,7 @@
 
 import copy
 import re
+import tomllib
 from dataclasses import dataclass
 
 import numpy as np
@@ -12,7 +13,7 @@ from rwoa.errors import InvalidInput
 from rwoa.obstacles import ConstantAngularVelocity, ConstantVelocity, MovingObstacle, Static
 from rwoa.robot import load_robot
 from rwoa.sim import EpisodeSetup, list_scenarios, load_scenario, scenario_path
-from rwoa.sim.scenario import check_scenario, parse_scenario
+from rwoa.sim.scenario import check_scenario, parse_scenario, toml_text
 
 Q_READY = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
 
@@ -267,3 +268,19 @@ def test_a_scenario_runs_as_an_episode_setup(panda):
     assert episode.scenario_name == "paper" and episode.robot_name == "panda"
     assert episode.physics.obstacle_center.shape == (51, 2, 3)
     np.testing.assert_allclose(episode.physics.q, np.broadcast_to(episode.physics.q[0], (51, 7)))
+
+
+def test_toml_writer_reads_back_exactly(tmp_path):
+    assert toml_text({"a": 1.5, "b": {"c": [1, 2]}, "d": [{"e": "x"}]}) == (
+        'a = 1.5\n\n[b]\nc = [1, 2]\n\n[[d]]\ne = "x"\n'
+    )
+    table = copy.deepcopy(BASE)
+    table["obstacles"][0]["axes"] = [0.1 / 3.0, 0.2, 1e-3 / 7.0]  # floats that need all digits
+    path = tmp_path / "written.toml"
+    path.write_text(toml_text(table))
+    assert tomllib.loads(path.read_text()) == table
+    written = load_scenario(path, check=False)
+    np.testing.assert_array_equal(written.obstacles[0].shape.axes, [0.1 / 3.0, 0.2, 1e-3 / 7.0])
+    for bad in ({"x": float("nan")}, {"x": None}):
+        with pytest.raises(InvalidInput):
+            toml_text(bad)

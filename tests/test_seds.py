@@ -1,8 +1,7 @@
-"""SEDS (rwoa.ds.seds), demonstrations (rwoa.ds.demos) and the streamline plot."""
+"""SEDS models fitted to demonstrations (rwoa.ds.seds, rwoa.ds.seds_fit) and the
+demonstration tools (rwoa.ds.demos)."""
 
 from __future__ import annotations
-
-import json
 
 import numpy as np
 import pytest
@@ -14,23 +13,14 @@ from rwoa.ds.demos import (
     convergence,
     dtw_distance,
     estimate_velocities,
-    learn_ds_command,
     load_demonstrations,
     load_lasa,
     reproduction_errors,
     rollout,
     swept_error_area,
 )
-from rwoa.ds.plot import plot_streamlines
-from rwoa.ds.seds import (
-    SEDS,
-    ParameterLayout,
-    fit_seds,
-    load_seds,
-    objective_and_gradient,
-    pack,
-    unpack,
-)
+from rwoa.ds.seds import SEDS, load_seds
+from rwoa.ds.seds_fit import fit_seds
 from rwoa.errors import InvalidInput
 
 DT = 0.02  # [s]
@@ -141,47 +131,6 @@ def test_random_starts_converge_to_the_target(objective, models_2d, demos_2d):
     np.testing.assert_allclose(model(model.attractor), 0.0, atol=1e-12)
 
 
-def test_any_parameter_vector_gives_a_stable_model():
-    rng = np.random.default_rng(3)
-    for d in (2, 3):
-        layout = ParameterLayout(4, d, True, stability_margin=1e-3, covariance_floor=1e-4)
-        for _ in range(20):
-            theta = 2.0 * rng.normal(size=layout.size)
-            parameters = unpack(theta, layout)
-            matrices = parameters.matrices(layout)
-            eigenvalues = np.linalg.eigvalsh(matrices + np.swapaxes(matrices, 1, 2))
-            assert eigenvalues.max() <= -2e-3 + 1e-12
-            np.testing.assert_allclose(pack(parameters, layout), theta, atol=1e-12)
-
-
-@pytest.mark.parametrize("objective", ["likelihood", "mse"])
-@pytest.mark.parametrize("d", [2, 3])
-def test_objective_gradient_matches_finite_differences(objective, d):
-    rng = np.random.default_rng(d)
-    layout = ParameterLayout(3, d, objective == "likelihood", 1e-3, 1e-4)
-    theta = 0.5 * rng.normal(size=layout.size)
-    x, v = rng.normal(size=(40, d)), rng.normal(size=(40, d))
-    _, gradient = objective_and_gradient(theta, layout, x, v, objective)
-    step = 1e-6
-    numeric = np.empty_like(theta)
-    for i in range(theta.size):
-        e = np.zeros_like(theta)
-        e[i] = step
-        plus = objective_and_gradient(theta + e, layout, x, v, objective)[0]
-        minus = objective_and_gradient(theta - e, layout, x, v, objective)[0]
-        numeric[i] = (plus - minus) / (2 * step)
-    np.testing.assert_allclose(gradient, numeric, rtol=1e-5, atol=1e-7)
-
-
-def test_objective_rejects_a_layout_for_the_other_objective():
-    layout = ParameterLayout(2, 2, False, 1e-3, 1e-4)
-    theta = np.zeros(layout.size)
-    with pytest.raises(InvalidInput, match="likelihood objective"):
-        objective_and_gradient(theta, layout, np.ones((5, 2)), np.ones((5, 2)), "likelihood")
-    with pytest.raises(InvalidInput, match="one of"):
-        objective_and_gradient(theta, layout, np.ones((5, 2)), np.ones((5, 2)), "elbo")
-
-
 # --- the regression itself -----------------------------------------------------------
 
 
@@ -276,50 +225,6 @@ def test_call_rejects_bad_points(models_2d):
 
 
 # --- bad input to fit_seds -----------------------------------------------------------
-
-
-def _line(end: np.ndarray, n: int = 30) -> np.ndarray:
-    return np.linspace(end + np.array([1.0, 1.0]), end, n)
-
-
-@pytest.mark.parametrize(
-    ("kwargs", "field", "message"),
-    [
-        ({"trajectories": [np.zeros((1, 2))]}, "trajectories[0]", "at least 2 samples"),
-        ({"trajectories": []}, "trajectories", "at least one"),
-        ({"trajectories": [np.full((5, 2), np.nan)]}, "trajectories[0]", "finite"),
-        (
-            {"trajectories": [_line(np.zeros(2)), np.zeros((30, 3))]},
-            "trajectories[1]",
-            "dimension 2",
-        ),
-        (
-            {"trajectories": [_line(np.zeros(2)), _line(np.array([0.5, 0.0]))]},
-            "trajectories",
-            "common target",
-        ),
-        ({"n_components": 0}, "n_components", ">= 1"),
-        ({"n_components": 2.5}, "n_components", "integer"),
-        ({"n_components": 50}, "n_components", "at most"),
-        ({"dt": 0.0}, "dt", "> 0"),
-        ({"dt": -1.0}, "dt", "> 0"),
-        ({"objective": "elbo"}, "objective", "likelihood"),
-        ({"velocities": [np.zeros((29, 2))] * 2}, "velocities[0]", "shape"),
-        ({"velocities": [np.zeros((30, 2))]}, "velocities", "one per trajectory"),
-    ],
-)
-def test_fit_rejects_bad_input(kwargs, field, message):
-    arguments = {
-        "trajectories": [_line(np.zeros(2)), np.linspace([1.0, -0.5], [0.0, 0.0], 30)],
-        "dt": 0.01,
-        "n_components": 1,
-        "objective": "mse",
-    }
-    arguments.update(kwargs)
-    with pytest.raises(InvalidInput) as raised:
-        fit_seds(**arguments)
-    assert raised.value.field == field
-    assert message in str(raised.value)
 
 
 # --- demonstrations: files, differentiation, metrics ---------------------------------
@@ -426,6 +331,7 @@ def test_rollout_of_a_linear_system_matches_the_exponential():
 # --- LASA, CLI handler, plots --------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_learns_a_lasa_shape():
     shape = load_lasa("Worm")
     assert len(shape.trajectories) == 7
@@ -446,37 +352,3 @@ def test_learns_a_lasa_shape():
     )
     result = convergence(model, starts, dt=0.02, duration=30.0, tolerance=0.5)
     assert result.converged.all(), result.final_distances.max()
-
-
-def test_learn_ds_command_writes_model_and_plot(tmp_path, demos_2d):
-    trajectories, _ = demos_2d
-    demos = tmp_path / "demos.npz"
-    np.savez(demos, **{f"traj_{i}": t for i, t in enumerate(trajectories)})
-    summary = learn_ds_command(
-        str(demos),
-        components=2,
-        out=str(tmp_path / "model.npz"),
-        objective="mse",
-        dt=DT,
-        plot=str(tmp_path / "streamlines.png"),
-    )
-    assert summary["components"] == 2 and summary["dimension"] == 2
-    assert summary["dtw_distance"] < 0.05
-    assert (tmp_path / "streamlines.png").stat().st_size > 10_000
-    json.dumps(summary)
-    model = load_seds(tmp_path / "model.npz")
-    np.testing.assert_allclose(model.attractor, summary["attractor"])
-    with pytest.raises(InvalidInput, match="--dt"):
-        indexed = tmp_path / "indexed.csv"
-        indexed.write_text("id,index,x,y\n0,0,1,1\n0,1,0,0\n")
-        learn_ds_command(str(indexed), 1, str(tmp_path / "m.npz"), "mse", None, None)
-
-
-def test_projection_plot_for_3d(tmp_path, model_3d, demos_3d):
-    trajectories, _ = demos_3d
-    path = plot_streamlines(
-        model_3d, trajectories, tmp_path / "projections.png", resolution=20, density=0.4
-    )
-    assert path.stat().st_size > 10_000
-    with pytest.raises(InvalidInput):
-        plot_streamlines(model_3d, [np.zeros((5, 2))], tmp_path / "bad.png")

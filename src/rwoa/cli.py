@@ -9,14 +9,15 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
-from rwoa.errors import RwoaError
-from rwoa.methods import method_names
+from rwoa.errors import InvalidInput, RwoaError
+from rwoa.methods import PAPER_METHODS, method_names
 
 METHOD_CHOICES = method_names()
 
 
-def _print_table(rows: list[dict], columns: list[tuple[str, str]]) -> None:
+def _print_table(rows: list[dict[str, Any]], columns: list[tuple[str, str]]) -> None:
     header = [title for _, title in columns]
     cells = [[_cell(row.get(key)) for key, _ in columns] for row in rows]
     widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(header)]
@@ -25,7 +26,7 @@ def _print_table(rows: list[dict], columns: list[tuple[str, str]]) -> None:
         print("  ".join(v.ljust(w) for v, w in zip(c, widths, strict=True)))
 
 
-def _cell(value) -> str:
+def _cell(value: Any) -> str:
     if value is None:
         return "-"
     if isinstance(value, bool):
@@ -48,7 +49,7 @@ OUTCOME_COLUMNS = [
 
 
 # --- subcommands ---------------------------------------------------------------------------
-def cmd_robots(args) -> int:
+def cmd_robots(args: argparse.Namespace) -> int:
     from rwoa.robot import list_robots
 
     rows = [dict(zip(("name", "dof", "ee", "description"), r, strict=False)) for r in list_robots()]
@@ -58,7 +59,7 @@ def cmd_robots(args) -> int:
     return 0
 
 
-def cmd_scenarios(args) -> int:
+def cmd_scenarios(args: argparse.Namespace) -> int:
     from rwoa.sim.scenario import list_scenarios, scenario_path
 
     for name in list_scenarios():
@@ -66,8 +67,8 @@ def cmd_scenarios(args) -> int:
     return 0
 
 
-def cmd_run(args) -> int:
-    from rwoa.experiments import run_scenario
+def cmd_run(args: argparse.Namespace) -> int:
+    from rwoa.scenario_run import run_scenario
 
     result = run_scenario(
         args.scenario,
@@ -82,8 +83,8 @@ def cmd_run(args) -> int:
     return 0
 
 
-def cmd_paper(args) -> int:
-    from rwoa.experiments import run_paper, sweep_paper
+def cmd_paper(args: argparse.Namespace) -> int:
+    from rwoa.paper_experiment import run_paper, sweep_paper
 
     sims = ["mujoco", "kinematic"] if args.sim == "both" else [args.sim]
     ok = True
@@ -106,7 +107,7 @@ def cmd_paper(args) -> int:
     return 0 if ok else 1
 
 
-def cmd_bench_latency(args) -> int:
+def cmd_bench_latency(args: argparse.Namespace) -> int:
     from rwoa.bench.latency import latency_benchmark, print_latency
 
     counts = [int(v) for v in args.obstacles.split(",") if v.strip()]
@@ -124,8 +125,9 @@ def cmd_bench_latency(args) -> int:
     return 0
 
 
-def cmd_bench_suite(args) -> int:
-    from rwoa.bench.suite import print_report, run_suite
+def cmd_bench_suite(args: argparse.Namespace) -> int:
+    from rwoa.bench.report import print_report
+    from rwoa.bench.suite import run_suite
 
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     for m in methods:
@@ -146,9 +148,50 @@ def cmd_bench_suite(args) -> int:
     return 0
 
 
-def cmd_learn_ds(args) -> int:
-    from rwoa.ds.demos import learn_ds_command
+def learn_ds_command(
+    demos: str,
+    components: int,
+    out: str,
+    objective: str = "likelihood",
+    dt: float | None = None,
+    plot: str | None = None,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """``rwoa learn-ds``: fit SEDS to a demonstration file, save it, return a summary."""
+    from rwoa.ds.demos import estimate_velocities, load_demonstrations, reproduction_errors
+    from rwoa.ds.seds_fit import fit_seds
 
+    demonstrations = load_demonstrations(demos)
+    step = dt if dt is not None else demonstrations.dt
+    if step is None:
+        raise InvalidInput("dt", None, "--dt [s]: the file has sample indices, not times")
+    model = fit_seds(demonstrations.trajectories, step, components, objective, seed=seed)
+    path = model.save(out)
+    velocities = [estimate_velocities(t, step) for t in demonstrations.trajectories]
+    errors = reproduction_errors(
+        model, demonstrations.trajectories, velocities, [step] * len(velocities)
+    )
+    summary = {
+        "model": str(path),
+        "dimension": model.dimension,
+        "components": model.n_components,
+        "objective": objective,
+        "dt": step,
+        "trajectories": len(demonstrations.trajectories),
+        "attractor": model.attractor.tolist(),
+        "final_loss": model.metadata["final_loss"],
+        "iterations": model.metadata["iterations"],
+        "contraction_rate": model.contraction_rate,
+        **{name: float(value) for name, value in errors._asdict().items()},
+    }
+    if plot is not None:
+        from rwoa.viz.streamlines import plot_streamlines
+
+        summary["plot"] = str(plot_streamlines(model, demonstrations.trajectories, plot))
+    return summary
+
+
+def cmd_learn_ds(args: argparse.Namespace) -> int:
     summary = learn_ds_command(
         args.demos, args.components, args.out, args.objective, args.dt, args.plot, seed=args.seed
     )
@@ -192,7 +235,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--method",
         choices=METHOD_CHOICES,
         default="rwoa",
-        help="controller: none, ds, rwoa (the paper's) or the peers apf, neo",
+        help=f"controller: {', '.join(PAPER_METHODS)} (the paper's) or "
+        + ", ".join(m for m in METHOD_CHOICES if m not in PAPER_METHODS),
     )
     p.add_argument(
         "--sim",
@@ -208,7 +252,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "paper",
         help="reproduce the paper's Section VI",
-        description="Run none, ds and rwoa on the paper's scenario, print the "
+        description=f"Run {', '.join(PAPER_METHODS[:-1])} and {PAPER_METHODS[-1]} on the "
+        "paper's scenario, print the "
         "outcome table, write summary.json, each run under <out>/<method>/ and "
         "a side-by-side figure. Exit code 1 if the paper's outcome does not hold.",
     )
@@ -263,7 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--scenarios", type=int, default=200, help="number of scenarios")
     p.add_argument("--seed", type=int, default=0, help="seed (same seed, same scenarios)")
-    p.add_argument("--methods", default="none,ds,rwoa,apf,neo", help="comma-separated methods")
+    p.add_argument("--methods", default=",".join(METHOD_CHOICES), help="comma-separated methods")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument(
         "--backend",

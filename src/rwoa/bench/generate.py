@@ -65,31 +65,34 @@ it so that ``rwoa run FILE.toml`` replays it.
 from __future__ import annotations
 
 import functools
-import json
 import math
-from dataclasses import asdict, dataclass, field
-from typing import Any, NamedTuple
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
+from rwoa.bench.nominal_path import NominalPath, configuration_at, nominal_path, part_state
+from rwoa.bench.panda_geometry import (
+    BODY_POINTS,
+    CHAIN_RADIUS,
+    base_gap,
+    chain_distance,
+    robot_chain,
+)
+from rwoa.bench.suite_config import SuiteConfig
 from rwoa.errors import InvalidInput, RwoaError
 from rwoa.obstacles import ConstantVelocity, Motion, MovingObstacle, Obstacle, Static
-from rwoa.rotations import log_so3, quat_wxyz_to_matrix
+from rwoa.rotations import quat_wxyz_to_matrix
+from rwoa.sim.scenario import toml_text
+
+if TYPE_CHECKING:
+    from rwoa.bench.backends import Backend
+    from rwoa.robot.model import RobotModel
+    from rwoa.sim.scenario import Scenario
 
 CATEGORIES = ("ee", "body", "both")
 """What the obstacles of a scenario are aimed at: the EE path, the arm's body, or both."""
 
-BODY_POINTS: dict[str, tuple[str, tuple[float, float, float]]] = {
-    "elbow": ("panda_link4", (0.0, 0.0, 0.0)),  # the elbow joint
-    "forearm": ("panda_link5", (0.0, 0.0, -0.26)),  # centre of the link 5 capsule
-}
-"""Body points obstacles are aimed at: name -> (Panda link frame, point in it [m]). (The
-upper arm is too close to the base: almost every line through it hits the base.)"""
-
-_BASE_CAPSULES = (  # (start, end, radius) [m]: capsules that contain links 0 and 1
-    (np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.0, 0.333]), 0.1),  # link 1 (axisymmetric)
-    (np.array([-0.09, 0.0, 0.06]), np.array([-0.06, 0.0, 0.06]), 0.1),  # link 0
-)
 _OBSTACLE_TRIES = 40
 _SCENARIO_TRIES = 200
 _LIMIT_BUFFER_RAD = 0.1  # the start stays this far inside the joint limits
@@ -104,137 +107,6 @@ def scenario_id(index: int) -> str:
 def scenario_rng(seed: int, index: int) -> np.random.Generator:
     """The generator of scenario ``index`` of ``seed`` (independent of every other one)."""
     return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(index),)))
-
-
-def _range(name: str, value, lower: float = 0.0) -> tuple[float, float]:
-    try:
-        low, high = (float(v) for v in value)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInput(name, value, "a pair (low, high)") from exc
-    if not (math.isfinite(low) and math.isfinite(high) and lower <= low <= high):
-        raise InvalidInput(name, value, f"a pair {lower} <= low <= high, finite")
-    return low, high
-
-
-@dataclass(frozen=True)
-class SuiteConfig:
-    """How the suite's scenarios are drawn and run (see the module notes)."""
-
-    duration_s: float = 6.0
-    """Episode duration [s]."""
-    control_rate_hz: float = 100.0
-    """Controller rate [Hz] (the paper's)."""
-    physics_rate_hz: float = 500.0
-    """Physics rate [Hz] (>= 500, a whole multiple of the control rate)."""
-    ds_gain: float = 1.5
-    """Gain [1/s] of the linear DS ``f(x) = -gain (x - x_t)`` (the shipped ``paper``
-    scenario's): the nominal EE is within 1 cm of a 0.6 m target after 2.7 s, which
-    leaves the rest of the episode for detours."""
-    obstacle_count: tuple[int, int] = (1, 5)
-    """Fewest and most obstacles (``both`` has at least 2)."""
-    semi_axis_m: tuple[float, float] = (0.05, 0.25)
-    """Range of each ellipsoid semi-axis [m] (drawn independently, uniform)."""
-    speed_mps: tuple[float, float] = (0.1, 2.0)
-    """Range of a moving obstacle's speed [m/s] (uniform)."""
-    static_probability: float = 0.3
-    """Probability that the first obstacle of a scenario, when it is aimed at the EE
-    path, is static (at most one static obstacle per scenario; see the module notes)."""
-    margin_envelope_m: float = 0.19
-    """[m]: each obstacle's safety margin (Eq 8) is set per axis to
-    ``eta_i = 1 + margin_envelope_m / a_i``, an envelope this far beyond the surface. The
-    DS modulation keeps the EE *point* outside it, and the Panda's hand and fingers reach
-    ~0.16 m from that point, so 0.16 m + 3 cm keeps the whole hand clear (the reasoning
-    of the shipped ``paper`` scenario, which uses eta = 3.6 on 8 cm axes)."""
-    target_distance_m: tuple[float, float] = (0.2, 0.6)
-    """Range of the start-to-target EE distance [m]."""
-    min_target_height_m: float = 0.15
-    """Lowest target [m] above the robot base."""
-    crossing_time_s: tuple[float, float] = (0.6, 3.0)
-    """Range of the time [s] a moving obstacle crosses its part; the lower end is raised
-    to the time it needs to come from 15 cm beyond the start bound (see the notes)."""
-    crossing_path_fraction: tuple[float, float] = (0.25, 0.85)
-    """Range of the EE path fraction where a static obstacle sits."""
-    spawn_clearance_m: float = 0.05
-    """Clearance [m] beyond the margin envelope at t = 0, early on, and at the target."""
-    min_contact_time_s: float = 0.5
-    """An obstacle keeps ``spawn_clearance_m`` beyond its margin from the nominal moving
-    arm for at least this long [s]: every method gets some warning."""
-    settle_s: float = 1.5
-    """The target configuration must be free during the last ``settle_s`` seconds [s]."""
-    start_spread_rad: tuple[float, ...] = (0.8, 0.4, 0.4, 0.4, 0.4, 0.4, 0.4)
-    """Largest offset of each joint of the start from the nominal pose [rad]."""
-    target_spread_rad: tuple[float, ...] = (0.9, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5)
-    """Largest offset of each joint of the target configuration from the start [rad]."""
-    rollout_rate_hz: float = 25.0
-    """Rate [Hz] of the nominal-path IK rollout."""
-    robot: str = "panda"
-    """Robot name (the body points are the Panda's)."""
-
-    def __post_init__(self) -> None:
-        for name in ("duration_s", "control_rate_hz", "physics_rate_hz", "ds_gain"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise InvalidInput(name, value, "a finite number > 0")
-        low, high = self.obstacle_count
-        if not (int(low) == low and int(high) == high and 1 <= low <= high):
-            raise InvalidInput("obstacle_count", self.obstacle_count, "integers 1 <= low <= high")
-        if high < 2:
-            raise InvalidInput("obstacle_count", self.obstacle_count, "high >= 2 (for 'both')")
-        _range("semi_axis_m", self.semi_axis_m, 1e-3)
-        _range("speed_mps", self.speed_mps, 1e-3)
-        _range("target_distance_m", self.target_distance_m, 1e-3)
-        _range("crossing_time_s", self.crossing_time_s)
-        fraction = _range("crossing_path_fraction", self.crossing_path_fraction)
-        if fraction[1] >= 1.0:
-            raise InvalidInput(
-                "crossing_path_fraction", self.crossing_path_fraction, "values in [0, 1)"
-            )
-        if not 0.0 <= self.static_probability <= 1.0:
-            raise InvalidInput("static_probability", self.static_probability, "in [0, 1]")
-        if not 0.0 <= self.margin_envelope_m < 1.0:
-            raise InvalidInput("margin_envelope_m", self.margin_envelope_m, "in [0, 1) m")
-        if not 0.0 <= self.spawn_clearance_m < 1.0:
-            raise InvalidInput("spawn_clearance_m", self.spawn_clearance_m, "in [0, 1) m")
-        if not 0.0 <= self.min_contact_time_s < self.duration_s:
-            raise InvalidInput(
-                "min_contact_time_s", self.min_contact_time_s, "in [0, duration_s) [s]"
-            )
-        if not 0.0 <= self.settle_s <= self.duration_s:
-            raise InvalidInput("settle_s", self.settle_s, f"in [0, duration_s={self.duration_s}]")
-        if self.rollout_rate_hz <= 0:
-            raise InvalidInput("rollout_rate_hz", self.rollout_rate_hz, "a number > 0")
-        if self.robot != "panda":
-            raise InvalidInput("robot", self.robot, "'panda' (the suite's body points are its)")
-        for name in ("start_spread_rad", "target_spread_rad"):
-            spread = np.asarray(getattr(self, name), dtype=float)
-            if spread.shape != (7,) or np.any(spread < 0) or not np.all(np.isfinite(spread)):
-                raise InvalidInput(name, getattr(self, name), "7 finite offsets >= 0 [rad]")
-        ratio = self.physics_rate_hz / self.control_rate_hz
-        if self.physics_rate_hz < 500 or abs(ratio - round(ratio)) > 1e-9 * ratio:
-            raise InvalidInput(
-                "physics_rate_hz", self.physics_rate_hz, ">= 500, a whole multiple of control"
-            )
-        periods = self.duration_s * self.control_rate_hz
-        if abs(periods - round(periods)) > 1e-9 * periods:
-            raise InvalidInput("duration_s", self.duration_s, "a whole number of control periods")
-
-    @classmethod
-    def quick(cls, **changes) -> SuiteConfig:
-        """Short episodes for CI: 3 s with DS gain 2 [1/s], the target free for the last
-        second, crossings between 0.5 and 1.6 s."""
-        values: dict[str, Any] = {
-            "duration_s": 3.0,
-            "ds_gain": 2.0,
-            "settle_s": 1.0,
-            "crossing_time_s": (0.5, 1.6),
-            "min_contact_time_s": 0.4,
-        }
-        values.update(changes)
-        return cls(**values)
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-able copy (tuples as lists)."""
-        return json.loads(json.dumps(asdict(self)))
 
 
 class Crossing(NamedTuple):
@@ -274,7 +146,7 @@ class GeneratedScenario:
     crossings: tuple[Crossing, ...]
     rejected: dict[str, int]
 
-    def to_scenario(self, simulator: str | None = None):
+    def to_scenario(self, simulator: str | None = None) -> Scenario:
         """The :class:`rwoa.sim.Scenario` (``simulator`` overrides the table's)."""
         from rwoa.control import ControllerParams
         from rwoa.sim.scenario import parse_scenario
@@ -318,125 +190,6 @@ class GeneratedScenario:
         return max((c.speed_mps for c in self.crossings), default=0.0)
 
 
-class NominalPath(NamedTuple):
-    """The unmodulated straight-line path, tracked by IK (K samples, n joints)."""
-
-    t: np.ndarray  # (K,) [s]
-    q: np.ndarray  # (K, n)
-    ee_position: np.ndarray  # (K, 3) [m] the DS's closed-form x(t)
-    converged: bool  # final error <= 2 mm / 0.5 deg and no joint at a limit
-
-
-def ds_path(x0: np.ndarray, target: np.ndarray, gain: float, t: np.ndarray) -> np.ndarray:
-    """Closed form of ``x_dot = -gain (x - target)``: (K, 3) [m] at times ``t`` (K,)."""
-    decay = np.exp(-gain * np.asarray(t, dtype=float))[:, None]
-    return target + (np.asarray(x0) - target) * decay
-
-
-def nominal_path(
-    robot,
-    q0: np.ndarray,
-    target_position: np.ndarray,
-    gain: float,
-    duration_s: float,
-    rate_hz: float = 25.0,
-    damping: float = 0.02,
-) -> NominalPath:
-    """Track the DS's straight line with the start orientation by damped-least-squares
-    IK, one step per sample: ``dq = J^T (J J^T + damping^2 I)^-1 [x(t_k+1) - x_k;
-    log(R_0 R_k^T)] / dt`` (the step that lands on the next path point), scaled to the
-    velocity limits, at ``rate_hz``."""
-    dt = 1.0 / rate_hz
-    steps = int(math.ceil(duration_s * rate_hz))
-    t = np.arange(steps + 1) * dt
-    pose = robot.ee_pose(q0)
-    x_path = ds_path(pose.position, target_position, gain, t)  # (K, 3)
-    rotation_goal = pose.rotation
-    lower = np.asarray(robot.q_lower, dtype=float)
-    upper = np.asarray(robot.q_upper, dtype=float)
-    dq_max = np.asarray(robot.dq_max, dtype=float)
-    q = np.array(q0, dtype=float)
-    qs = np.empty((steps + 1, q.size))
-    qs[0] = q
-    at_limit = False
-    identity = damping**2 * np.eye(6)
-    for k in range(steps):
-        state = robot.evaluate(q, (), 0.0)
-        jacobian = state.ee_jacobian  # (6, n)
-        twist = (
-            np.concatenate(
-                [
-                    x_path[k + 1] - state.ee_position,
-                    log_so3(rotation_goal @ state.ee_rotation.T),
-                ]
-            )
-            / dt
-        )
-        dq = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T + identity, twist)
-        dq *= min(1.0, float(np.min(dq_max / np.maximum(np.abs(dq), 1e-12))))
-        q = q + dq * dt
-        if np.any(q <= lower) or np.any(q >= upper):
-            at_limit = True
-            q = np.clip(q, lower, upper)
-        qs[k + 1] = q
-    final = robot.ee_pose(q)
-    position_error = float(np.linalg.norm(final.position - x_path[-1]))
-    orientation_error = float(np.linalg.norm(log_so3(rotation_goal.T @ final.rotation)))
-    converged = not at_limit and position_error <= 2e-3 and orientation_error <= np.deg2rad(0.5)
-    return NominalPath(t, qs, x_path, converged)
-
-
-def body_point(robot, q: np.ndarray, name: str) -> np.ndarray:
-    """World position [m] (3,) of the body point ``name`` (see :data:`BODY_POINTS`)."""
-    frame, offset = BODY_POINTS[name]
-    pose = robot.frame_pose(q, frame)
-    return pose.position + pose.rotation @ np.asarray(offset)
-
-
-def _configuration_at(path: NominalPath, t: float) -> np.ndarray:
-    """Joint positions (n,) at time ``t`` [s], linearly interpolated along the path."""
-    return np.array([np.interp(t, path.t, path.q[:, j]) for j in range(path.q.shape[1])])
-
-
-def _part_state(robot, path: NominalPath, part: str, t: float) -> tuple[np.ndarray, np.ndarray]:
-    """Nominal position (3,) [m] and velocity (3,) [m/s] of ``part`` at ``t`` [s]."""
-    h = 0.5 * float(path.t[1] - path.t[0])
-    positions = []
-    for s in (t - h, t, t + h):
-        s = min(max(s, 0.0), float(path.t[-1]))
-        if part == "ee":
-            positions.append(
-                np.array([np.interp(s, path.t, path.ee_position[:, i]) for i in range(3)])
-            )
-        else:
-            positions.append(body_point(robot, _configuration_at(path, s), part))
-    return positions[1], (positions[2] - positions[0]) / (2 * h)
-
-
-def _segment_distance(points: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-    """Distances [m] (...,) from points (..., 3) to the segment ``start``-``end``."""
-    axis = end - start
-    s = np.clip(((points - start) @ axis) / max(float(axis @ axis), 1e-18), 0.0, 1.0)
-    return np.linalg.norm(points - (start + s[..., None] * axis), axis=-1)
-
-
-def _base_gap(centers: np.ndarray, rotation: np.ndarray, axes: np.ndarray) -> np.ndarray:
-    """Lower bounds (S,) [m] of the distance between the base (links 0-1) and an ellipsoid
-    (rotation (3, 3), semi-axes (3,)) at ``centers`` (S, 3): per base capsule, the center
-    distance minus the ellipsoid's support function toward it, ``|diag(axes) R^T n|``
-    (no point of the ellipsoid is farther than that along ``n``)."""
-    gaps = []
-    for start, end, radius in _BASE_CAPSULES:
-        axis = end - start
-        s = np.clip(((centers - start) @ axis) / (axis @ axis), 0.0, 1.0)
-        offset = centers - (start + s[:, None] * axis)  # (S, 3) base -> center
-        distance = np.linalg.norm(offset, axis=-1)
-        direction = offset / np.maximum(distance, 1e-12)[:, None]
-        support = np.linalg.norm((direction @ rotation) * axes, axis=-1)
-        gaps.append(distance - support - radius)
-    return np.min(gaps, axis=0)
-
-
 def _random_quaternion(rng: np.random.Generator) -> np.ndarray:
     quaternion = rng.normal(size=4)
     quaternion /= np.linalg.norm(quaternion)
@@ -456,7 +209,9 @@ def _random_direction(rng: np.random.Generator, avoid: np.ndarray) -> np.ndarray
             return direction
 
 
-def _start_and_target(robot, rng: np.random.Generator, config: SuiteConfig, min_distance: float):
+def _start_and_target(
+    robot: RobotModel, rng: np.random.Generator, config: SuiteConfig, min_distance: float
+) -> tuple[np.ndarray, np.ndarray, NominalPath] | None:
     lower = np.asarray(robot.q_lower, dtype=float) + _LIMIT_BUFFER_RAD
     upper = np.asarray(robot.q_upper, dtype=float) - _LIMIT_BUFFER_RAD
     nominal = np.asarray(robot.q_default, dtype=float)
@@ -468,7 +223,7 @@ def _start_and_target(robot, rng: np.random.Generator, config: SuiteConfig, min_
     low, high = config.target_distance_m
     if not (max(low, min_distance) <= distance <= high) or x_target[2] < config.min_target_height_m:
         return None
-    if _base_gap(x_target[None, :], np.eye(3), np.zeros(3))[0] < 0.15:
+    if base_gap(x_target[None, :], np.eye(3), np.zeros(3))[0] < 0.15:
         return None
     path = nominal_path(
         robot, q0, x_target, config.ds_gain, config.duration_s, config.rollout_rate_hz
@@ -504,25 +259,25 @@ class _Candidate(NamedTuple):
 
 _DIRECTION_TRIES = 20
 _APPROACH_EXTENT_M = 0.15  # [m] beyond the start bound a moving obstacle comes from
-_CHAIN_FRAMES = tuple(f"panda_link{i}" for i in (0, 2, 3, 4, 5, 6, 7)) + ("panda_hand",)
-_CHAIN_RADIUS = 0.22  # [m], > 0.172 m, the largest excess found over 3000 random draws
 _STATIC_FRACTIONS = 7
 _STATIC_MIN_PATH_M = 0.4  # [m] start-target distance below which a static one never fits
 _STATIC_RESTARTS = 60  # start/target draws without room before a static becomes moving
 
 
-def _point_distance(robot, q: np.ndarray, point: np.ndarray) -> float:
+def _point_distance(robot: RobotModel, q: np.ndarray, point: np.ndarray) -> float:
     """Distance [m] from ``point`` (3,) to the robot's geometry at ``q``."""
     probe = Obstacle(center=point, axes=np.full(3, 1e-3))
     return robot.clearance(q, [probe]).minimum + 1e-3
 
 
-def _static_room(robot, path: NominalPath, part: str, fraction: float, config) -> float:
+def _static_room(
+    robot: RobotModel, path: NominalPath, part: str, fraction: float, config: SuiteConfig
+) -> float:
     """Largest semi-axis [m] of a static obstacle centered on ``part``'s path at
     ``fraction``: the arm's true clearance at the start and at the end stays above
     ``spawn_clearance_m``, and the target stays outside the margin envelope by as much
     (an enclosing sphere of the envelope; the EE may start inside the envelope)."""
-    point, _ = _part_state(robot, path, part, _time_at_fraction(fraction, config.ds_gain))
+    point, _ = part_state(robot, path, part, _time_at_fraction(fraction, config.ds_gain))
     room = min(_point_distance(robot, path.q[0], point), _point_distance(robot, path.q[-1], point))
     target_room = float(np.linalg.norm(point - path.ee_position[-1]))
     spawn = config.spawn_clearance_m
@@ -530,7 +285,12 @@ def _static_room(robot, path: NominalPath, part: str, fraction: float, config) -
 
 
 def _draw_obstacle(
-    robot, rng, config: SuiteConfig, path: NominalPath, part: str, static: bool
+    robot: RobotModel,
+    rng: np.random.Generator,
+    config: SuiteConfig,
+    path: NominalPath,
+    part: str,
+    static: bool,
 ) -> _Candidate | str:
     """One candidate obstacle aimed at ``part``, or why the draw failed ("no room": a
     static one does not fit between the start and the end; "too slow": no crossing time
@@ -560,7 +320,7 @@ def _draw_obstacle(
         if earliest > config.crossing_time_s[1]:
             return "too slow"
         t_cross = rng.uniform(earliest, config.crossing_time_s[1])
-    point, part_velocity = _part_state(robot, path, part, t_cross)
+    point, part_velocity = part_state(robot, path, part, t_cross)
     if static:
         speed = 0.0
         motion_table = {"type": "static", "center": point.tolist()}
@@ -574,7 +334,7 @@ def _draw_obstacle(
             velocity = speed * _random_direction(rng, part_velocity)
             start = point - velocity * t_cross
             centers = start + times[:, None] * velocity  # (S, 3), every <= 1 cm of motion
-            gap = _base_gap(centers, rotation, axes)
+            gap = base_gap(centers, rotation, axes)
             if np.min(gap) > config.spawn_clearance_m:
                 break
         else:
@@ -601,22 +361,7 @@ def _clear_bound(candidate: _Candidate, config: SuiteConfig) -> float:
     return float(np.max((shape.margin - 1.0) * shape.axes)) + config.spawn_clearance_m
 
 
-def _robot_chain(robot, q: np.ndarray) -> np.ndarray:
-    """(K, 3) [m] points whose polyline is within _CHAIN_RADIUS of all the Panda's
-    collision geometry at ``q`` (checked in tests/test_bench.py)."""
-    points = [robot.frame_pose(q, frame).position for frame in _CHAIN_FRAMES]
-    return np.array([*points, robot.ee_position(q)])
-
-
-def _chain_distance(points: np.ndarray, chain: np.ndarray) -> np.ndarray:
-    """Distances [m] (S,) from points (S, 3) to the polyline ``chain`` (K, 3)."""
-    distances = [
-        _segment_distance(points, a, b) for a, b in zip(chain[:-1], chain[1:], strict=True)
-    ]
-    return np.min(distances, axis=0)
-
-
-def _clears(robot, q: np.ndarray, obstacle: Obstacle, bound: float) -> bool:
+def _clears(robot: RobotModel, q: np.ndarray, obstacle: Obstacle, bound: float) -> bool:
     """Whether the robot's clearance at ``q`` to ``obstacle`` exceeds ``bound`` [m].
 
     Tried first with an enclosing sphere whose radius is rounded up to 1 cm (exact
@@ -629,7 +374,14 @@ def _clears(robot, q: np.ndarray, obstacle: Obstacle, bound: float) -> bool:
     return robot.clearance(q, [obstacle]).minimum > bound
 
 
-def _rejection(robot, candidate: _Candidate, accepted, config: SuiteConfig, path, chain_final):
+def _rejection(
+    robot: RobotModel,
+    candidate: _Candidate,
+    accepted: list[MovingObstacle],
+    config: SuiteConfig,
+    path: NominalPath,
+    chain_final: np.ndarray,
+) -> str | None:
     """Why ``candidate`` is refused ("overlap", "start", "early contact", "blocks
     target"), or None."""
     moving = candidate.moving
@@ -644,13 +396,13 @@ def _rejection(robot, candidate: _Candidate, accepted, config: SuiteConfig, path
         return "start"
     early = 0.0 if candidate.crossing.static else config.min_contact_time_s  # static: seen at 0
     for t in np.arange(0.05, early + 1e-9, 0.05):
-        if not _clears(robot, _configuration_at(path, float(t)), moving.at(float(t)), bound):
+        if not _clears(robot, configuration_at(path, float(t)), moving.at(float(t)), bound):
             return "early contact"
     # the target: exact clearance where the chain's lower bound does not clear it
     duration = config.duration_s
     times = np.arange(duration - config.settle_s, duration + 1e-9, 0.05)
     centers = np.array([moving.at(float(t)).center for t in times])
-    lower = _chain_distance(centers, chain_final) - _CHAIN_RADIUS - float(np.max(moving.shape.axes))
+    lower = chain_distance(centers, chain_final) - CHAIN_RADIUS - float(np.max(moving.shape.axes))
     for t in times[lower <= bound]:
         if not _clears(robot, path.q[-1], moving.at(float(t)), bound):
             return "blocks target"
@@ -673,10 +425,18 @@ def _describe(category: str, crossings: list[Crossing], tables: list[dict]) -> s
     return f"{category}: {count} obstacle{'s' if count > 1 else ''}; " + "; ".join(words)
 
 
-def _place_obstacles(robot, rng, config, path, parts, static, rejected):
+def _place_obstacles(
+    robot: RobotModel,
+    rng: np.random.Generator,
+    config: SuiteConfig,
+    path: NominalPath,
+    parts: list[str],
+    static: list[bool],
+    rejected: dict[str, int],
+) -> list[_Candidate] | None:
     """One accepted candidate per part (in order), or None when one part found none;
     ``rejected`` counts the refusals by reason."""
-    chain = _robot_chain(robot, path.q[-1])
+    chain = robot_chain(robot, path.q[-1])
     placed: list[_Candidate] = []
     for part, is_static in zip(parts, static, strict=True):
         for _ in range(_OBSTACLE_TRIES):
@@ -685,10 +445,11 @@ def _place_obstacles(robot, rng, config, path, parts, static, rejected):
                 reason = candidate
             else:
                 accepted = [c.moving for c in placed]
-                reason = _rejection(robot, candidate, accepted, config, path, chain)
-            if reason is None:
-                placed.append(candidate)
-                break
+                refused = _rejection(robot, candidate, accepted, config, path, chain)
+                if refused is None:
+                    placed.append(candidate)
+                    break
+                reason = refused
             rejected[reason] = rejected.get(reason, 0) + 1
             if reason == "no room":
                 return None  # the path's room does not depend on the draw: start over
@@ -698,7 +459,7 @@ def _place_obstacles(robot, rng, config, path, parts, static, rejected):
 
 
 def generate_scenario(
-    robot, seed: int, index: int, config: SuiteConfig | None = None
+    robot: RobotModel, seed: int, index: int, config: SuiteConfig | None = None
 ) -> GeneratedScenario:
     """Scenario ``index`` of ``seed`` (see the module notes); ``robot`` is the Panda."""
     config = SuiteConfig() if config is None else config
@@ -765,14 +526,18 @@ def generate_scenario(
     )
 
 
-def _generate_task(robot, task: tuple[int, int, SuiteConfig]) -> GeneratedScenario:
+def _generate_task(robot: RobotModel, task: tuple[int, int, SuiteConfig]) -> GeneratedScenario:
     """Backend work function: ``task = (seed, index, config)``."""
     seed, index, config = task
     return generate_scenario(robot, seed, index, config)
 
 
 def generate_scenarios(
-    count: int, seed: int, config: SuiteConfig | None = None, robot=None, backend=None
+    count: int,
+    seed: int,
+    config: SuiteConfig | None = None,
+    robot: RobotModel | None = None,
+    backend: Backend | None = None,
 ) -> list[GeneratedScenario]:
     """Scenarios ``0 .. count - 1`` of ``seed``, in this process with ``robot`` (loaded if
     None), or on a :class:`rwoa.bench.backends.Backend` (each worker loads its own)."""
@@ -788,62 +553,13 @@ def generate_scenarios(
     return [_generate_task(robot, task) for task in tasks]
 
 
-# --- TOML ---------------------------------------------------------------------------------
-def _toml_value(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if not math.isfinite(value):
-            raise InvalidInput("value", value, "a finite number (TOML)")
-        return repr(value)
-    if isinstance(value, str):
-        return json.dumps(value)  # a TOML basic string
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    raise InvalidInput("value", value, "a bool, number, string or list (TOML)")
-
-
-def _is_table_list(value) -> bool:
-    return isinstance(value, list) and bool(value) and all(isinstance(v, dict) for v in value)
-
-
-def _toml_lines(table: dict, prefix: str) -> list[str]:
-    lines = [
-        f"{key} = {_toml_value(value)}"
-        for key, value in table.items()
-        if not isinstance(value, dict) and not _is_table_list(value)
-    ]
-    for key, value in table.items():
-        name = f"{prefix}.{key}" if prefix else key
-        if isinstance(value, dict):
-            lines += ["", f"[{name}]", *_toml_lines(value, name)]
-        elif _is_table_list(value):
-            for item in value:
-                lines += ["", f"[[{name}]]", *_toml_lines(item, name)]
-    return lines
-
-
-def toml_text(table: dict) -> str:
-    """A TOML document for a table of strings, numbers, lists and (arrays of) tables;
-    floats are written with ``repr`` so they read back exactly."""
-    return "\n".join(_toml_lines(table, "")).lstrip("\n") + "\n"
-
-
 __all__ = [
-    "BODY_POINTS",
     "CATEGORIES",
     "Crossing",
     "GeneratedScenario",
-    "NominalPath",
     "SuiteConfig",
-    "body_point",
-    "ds_path",
     "generate_scenario",
     "generate_scenarios",
-    "nominal_path",
     "scenario_id",
     "scenario_rng",
-    "toml_text",
 ]

@@ -2,7 +2,8 @@
 
 from rwoa.ds.base import CallableDS, DynamicalSystem, LinearDS
 from rwoa.ds.demos import Demonstrations, estimate_velocities, load_demonstrations, load_lasa
-from rwoa.ds.seds import SEDS, fit_seds, load_seds
+from rwoa.ds.seds import SEDS, load_seds
+from rwoa.ds.seds_fit import fit_seds
 
 __all__ = [
     "SEDS",

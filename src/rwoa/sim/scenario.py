@@ -25,8 +25,8 @@ Format (every key is checked; unknown keys, wrong types and out-of-range values 
     gain = 1.0                      # [1/s], a scalar > 0 or a 3x3 matrix
     # type = "seds"; model = "model.npz"  (relative to the scenario file)
 
-    [controller]                    # free-form, handed to the controller's params
-    safety_gain = 2.0
+    [controller]                    # rwoa.control.ControllerParams fields
+    influence_distance = 0.35       # d_i [m] (Eq 24)
 
     [[obstacles]]
     name = "obstacle 1"             # optional
@@ -54,12 +54,14 @@ the robot (clearance at t = 0 measured by the simulator's own geometry).
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import tomllib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -67,6 +69,7 @@ from rwoa.errors import InvalidInput
 from rwoa.obstacles import (
     ConstantAngularVelocity,
     ConstantVelocity,
+    Motion,
     MovingObstacle,
     Obstacle,
     Sinusoid,
@@ -75,6 +78,10 @@ from rwoa.obstacles import (
 )
 from rwoa.rotations import quat_wxyz_to_matrix
 from rwoa.sim.base import MIN_PHYSICS_RATE_HZ
+
+if TYPE_CHECKING:
+    from rwoa.robot.model import RobotModel
+    from rwoa.sim.episode import EpisodeSetup
 
 _TOP_KEYS = {
     "name",
@@ -123,7 +130,7 @@ def _at(path: str) -> Iterator[None]:
         raise InvalidInput(f"{path}.{exc.field}", exc.value, exc.allowed) from None
 
 
-def _check_keys(table: dict, path: str, allowed: set[str], required=()) -> None:
+def _check_keys(table: dict, path: str, allowed: set[str], required: tuple[str, ...] = ()) -> None:
     for key in table:
         if key not in allowed:
             where = f"{path}.{key}" if path else key
@@ -134,17 +141,17 @@ def _check_keys(table: dict, path: str, allowed: set[str], required=()) -> None:
             raise InvalidInput(where, "missing", "a required key")
 
 
-def _table(value, path: str) -> dict:
+def _table(value: Any, path: str) -> dict:
     if not isinstance(value, dict):
         raise InvalidInput(path, value, "a table")
     return value
 
 
-def _is_number(value) -> bool:
+def _is_number(value: Any) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
 
 
-def _numeric(value, path: str):
+def _numeric(value: Any, path: str) -> float | list[Any]:
     """A number or (nested) list of numbers; rejects strings and booleans."""
     if isinstance(value, list):
         return [_numeric(v, f"{path}[{i}]") for i, v in enumerate(value)]
@@ -153,7 +160,7 @@ def _numeric(value, path: str):
     return float(value)
 
 
-def _number(value, path: str, minimum: float | None = None, strict: bool = False) -> float:
+def _number(value: Any, path: str, minimum: float | None = None, strict: bool = False) -> float:
     if not _is_number(value) or not np.isfinite(value):
         raise InvalidInput(path, value, "a finite number")
     value = float(value)
@@ -162,7 +169,7 @@ def _number(value, path: str, minimum: float | None = None, strict: bool = False
     return value
 
 
-def _vector(value, path: str, size: int) -> np.ndarray:
+def _vector(value: Any, path: str, size: int) -> np.ndarray:
     array = np.asarray(_numeric(value, path), dtype=float)
     if array.shape != (size,):
         raise InvalidInput(path, value, f"a list of {size} numbers")
@@ -171,7 +178,7 @@ def _vector(value, path: str, size: int) -> np.ndarray:
     return array
 
 
-def _string(value, path: str) -> str:
+def _string(value: Any, path: str) -> str:
     if not isinstance(value, str):
         raise InvalidInput(path, value, "a string")
     return value
@@ -225,13 +232,13 @@ class Scenario:
         """The obstacles with their motion models."""
         return list(self.obstacles)
 
-    def load_robot(self):
+    def load_robot(self) -> RobotModel:
         """``rwoa.robot.load_robot(robot_name, **robot_options)``."""
         from rwoa.robot import load_robot
 
         return load_robot(self.robot_name, **self.robot_options)
 
-    def initial_configuration(self, robot) -> np.ndarray:
+    def initial_configuration(self, robot: RobotModel) -> np.ndarray:
         """``q0`` as an (n,) array in ``robot.joint_names`` order, checked against the limits."""
         names = tuple(robot.joint_names)
         if isinstance(self.q0, dict):
@@ -251,7 +258,7 @@ class Scenario:
                 raise InvalidInput(where, q0[i], f"within [{lower[i]}, {upper[i]}] ({name})")
         return q0
 
-    def target_pose(self, robot) -> tuple[np.ndarray, np.ndarray]:
+    def target_pose(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
         """Target EE position (3,) [m] and rotation (3, 3); "initial" is the EE at q0."""
         if self.target_orientation is None:
             rotation = np.asarray(robot.ee_pose(self.initial_configuration(robot)).rotation)
@@ -269,7 +276,7 @@ class Scenario:
 
         return LinearDS(attractor=self.target_position, gain=self.ds_gain)
 
-    def episode_setup(self, robot):
+    def episode_setup(self, robot: RobotModel) -> EpisodeSetup:
         """The :class:`~rwoa.sim.episode.EpisodeSetup` of this scenario for ``robot``."""
         from rwoa.sim.episode import EpisodeSetup
 
@@ -287,7 +294,7 @@ class Scenario:
         )
 
 
-def _parse_q0(value) -> tuple[float, ...] | dict[str, float]:
+def _parse_q0(value: Any) -> tuple[float, ...] | dict[str, float]:
     if isinstance(value, dict):
         return {str(k): _number(v, f"q0.{k}") for k, v in value.items()}
     if not isinstance(value, list) or not value:
@@ -295,7 +302,7 @@ def _parse_q0(value) -> tuple[float, ...] | dict[str, float]:
     return tuple(_number(v, f"q0[{i}]") for i, v in enumerate(value))
 
 
-def _parse_target(value) -> tuple[np.ndarray, np.ndarray | None]:
+def _parse_target(value: Any) -> tuple[np.ndarray, np.ndarray | None]:
     table = _table(value, "target")
     _check_keys(table, "target", {"position", "orientation"}, ("position",))
     position = _vector(table["position"], "target.position", 3)
@@ -310,7 +317,7 @@ def _parse_target(value) -> tuple[np.ndarray, np.ndarray | None]:
     return position, quaternion / np.linalg.norm(quaternion)
 
 
-def _parse_ds(value, base: Path | None):
+def _parse_ds(value: Any, base: Path | None):
     table = _table(value, "ds")
     kind = _string(table.get("type", "linear"), "ds.type")
     if kind == "linear":
@@ -337,7 +344,7 @@ def _parse_ds(value, base: Path | None):
     raise InvalidInput("ds.type", kind, '"linear" or "seds"')
 
 
-def _parse_motion(value, path: str):
+def _parse_motion(value: Any, path: str) -> Motion:
     table = _table(value, path)
     if "type" not in table:
         raise InvalidInput(f"{path}.type", "missing", f"one of {sorted(_MOTIONS)}")
@@ -368,7 +375,7 @@ def _parse_motion(value, path: str):
         return cls(**kwargs)
 
 
-def _parse_obstacle(value, index: int) -> tuple[str, MovingObstacle]:
+def _parse_obstacle(value: Any, index: int) -> tuple[str, MovingObstacle]:
     path = f"obstacles[{index}]"
     table = _table(value, path)
     _check_keys(table, path, _OBSTACLE_KEYS, ("axes", "motion"))
@@ -462,7 +469,7 @@ def parse_scenario(
     )
 
 
-def check_scenario(scenario: Scenario, robot) -> None:
+def check_scenario(scenario: Scenario, robot: RobotModel) -> None:
     """Check ``scenario`` against ``robot``: ``q0`` fits the joints and limits, and no
     obstacle starts inside the robot (clearance at t = 0 < 0, measured with MuJoCo)."""
     q0 = scenario.initial_configuration(robot)
@@ -512,7 +519,7 @@ def scenario_path(name: str) -> Path:
 
 def load_scenario(
     source: str | Path,
-    robot=None,
+    robot: RobotModel | None = None,
     *,
     check: bool = True,
     params_factory: Callable[..., Any] | None = None,
@@ -543,6 +550,50 @@ def load_scenario(
     return scenario
 
 
+# --- writing -----------------------------------------------------------------------------
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise InvalidInput("value", value, "a finite number (TOML)")
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)  # a TOML basic string
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise InvalidInput("value", value, "a bool, number, string or list (TOML)")
+
+
+def _is_table_list(value: Any) -> bool:
+    return isinstance(value, list) and bool(value) and all(isinstance(v, dict) for v in value)
+
+
+def _toml_lines(table: dict, prefix: str) -> list[str]:
+    lines = [
+        f"{key} = {_toml_value(value)}"
+        for key, value in table.items()
+        if not isinstance(value, dict) and not _is_table_list(value)
+    ]
+    for key, value in table.items():
+        name = f"{prefix}.{key}" if prefix else key
+        if isinstance(value, dict):
+            lines += ["", f"[{name}]", *_toml_lines(value, name)]
+        elif _is_table_list(value):
+            for item in value:
+                lines += ["", f"[[{name}]]", *_toml_lines(item, name)]
+    return lines
+
+
+def toml_text(table: dict) -> str:
+    """A TOML document for a scenario table (strings, numbers, lists and (arrays of)
+    tables), the inverse of the reader above: floats are written with ``repr`` so that
+    :func:`load_scenario` reads them back exactly."""
+    return "\n".join(_toml_lines(table, "")).lstrip("\n") + "\n"
+
+
 __all__ = [
     "Scenario",
     "check_scenario",
@@ -550,4 +601,5 @@ __all__ = [
     "load_scenario",
     "parse_scenario",
     "scenario_path",
+    "toml_text",
 ]

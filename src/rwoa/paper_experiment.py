@@ -1,8 +1,9 @@
-"""Library functions behind the CLI: run a scenario with a method, the paper's Section VI.
+"""The paper's Section VI experiment: three methods on its scenario, and its outcome.
 
-``run_scenario`` runs one method on one scenario and (optionally) writes
-``metrics.json``, ``trajectory.npz`` and plots; ``run_paper`` runs the three methods of
-Section VI and checks the paper's outcome table.
+:func:`run_paper` runs ``none``, ``ds`` and ``rwoa`` (:data:`rwoa.methods.PAPER_METHODS`)
+on the paper's scenario and checks the outcome table (:func:`paper_outcome`);
+:func:`sweep_paper` shifts the obstacles' starts and reports how often the outcome holds.
+One method on one scenario is :mod:`rwoa.scenario_run`.
 """
 
 from __future__ import annotations
@@ -11,83 +12,17 @@ import json
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from rwoa.control import METHODS, ControllerParams, make_controller
 from rwoa.errors import InvalidInput
-from rwoa.obstacles import MovingObstacle
+from rwoa.methods import PAPER_METHODS
+from rwoa.obstacles import Motion, MotionState, MovingObstacle
+from rwoa.scenario_run import as_scenario, run_scenario, scenario_params
 
-
-def _as_scenario(source: Any, robot=None) -> Any:
-    """A loaded Scenario, from itself, a path or a shipped name."""
-    return source if hasattr(source, "episode_setup") else load(source, robot)
-
-
-class RunResult(NamedTuple):
-    """One method on one scenario."""
-
-    metrics: dict[str, Any]
-    episode: Any  # rwoa.sim.Episode
-
-
-def scenario_params(scenario) -> ControllerParams:
-    """The scenario's ``[controller]`` table as :class:`ControllerParams`."""
-    if isinstance(scenario.controller_params, ControllerParams):
-        return scenario.controller_params
-    return ControllerParams.from_dict(dict(scenario.controller))
-
-
-def load(source, robot=None, check: bool = True):
-    """Load a scenario (path or shipped name) with its controller table validated."""
-    from rwoa.sim.scenario import load_scenario
-
-    return load_scenario(source, robot, check=check, params_factory=ControllerParams)
-
-
-def run_scenario(
-    scenario,
-    method: str,
-    simulator: str | None = None,
-    *,
-    robot=None,
-    out_dir: str | Path | None = None,
-    progress: bool | None = None,
-    plots: bool = True,
-) -> RunResult:
-    """Run ``method`` on ``scenario`` (a Scenario, a path or a shipped name).
-
-    With ``out_dir``, writes ``metrics.json``, ``trajectory.npz`` and (``plots``) PNG
-    plots there.
-    """
-    from rwoa.sim import compute_metrics, run_episode, save_trajectory, write_metrics
-
-    scenario = _as_scenario(scenario, robot)
-    robot = scenario.load_robot() if robot is None else robot
-    params = scenario_params(scenario)
-    setup = scenario.episode_setup(robot)
-    controller = make_controller(
-        method, robot, scenario.make_ds(), params, target_orientation=setup.target_rotation
-    )
-    simulator = simulator or scenario.simulator
-    episode = run_episode(robot, controller, setup, simulator, method=method, progress=progress)
-    metrics = compute_metrics(episode)
-    if out_dir is not None:
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        write_metrics(out / "metrics.json", metrics)
-        save_trajectory(out / "trajectory.npz", episode)
-        if plots:
-            from rwoa.viz.plots import plot_episode
-
-            plot_episode(
-                episode,
-                out / "episode.png",
-                d_m=params.critical_distance,
-                d_i=params.influence_distance,
-            )
-    return RunResult(metrics, episode)
+if TYPE_CHECKING:
+    from rwoa.sim.scenario import Scenario
 
 
 def paper_outcome(methods: dict[str, dict[str, Any]]) -> dict[str, bool]:
@@ -111,15 +46,15 @@ def paper_outcome(methods: dict[str, dict[str, Any]]) -> dict[str, bool]:
 
 def run_paper(
     out_dir: str | Path | None = None,
-    scenario: str | Path = "paper",
+    scenario: Scenario | str | Path = "paper",
     simulator: str | None = None,
-    methods: Sequence[str] = METHODS,
+    methods: Sequence[str] = PAPER_METHODS,
     *,
     progress: bool | None = None,
 ) -> dict[str, Any]:
     """Section VI: run the three methods, write ``summary.json``, each run's files under
     ``<out>/<method>/`` and a side-by-side figure. Returns the summary."""
-    loaded = _as_scenario(scenario)
+    loaded = as_scenario(scenario)
     robot = loaded.load_robot()
     results = {}
     for method in methods:
@@ -150,7 +85,7 @@ def run_paper(
     return summary
 
 
-def shift_obstacles(scenario, offsets: np.ndarray):
+def shift_obstacles(scenario: Scenario, offsets: np.ndarray) -> Scenario:
     """A copy of ``scenario`` with obstacle k's whole motion shifted by ``offsets[k]`` [m]."""
     offsets = np.asarray(offsets, dtype=float)
     if offsets.shape != (len(scenario.obstacles), 3):
@@ -165,16 +100,16 @@ def shift_obstacles(scenario, offsets: np.ndarray):
 class _ShiftedMotion:
     """A motion model translated by a constant offset."""
 
-    def __init__(self, motion, offset: np.ndarray):
+    def __init__(self, motion: Motion, offset: np.ndarray) -> None:
         self.motion, self.offset = motion, offset
 
-    def state(self, t: float):
+    def state(self, t: float) -> MotionState:
         state = self.motion.state(t)
         return state._replace(center=state.center + self.offset)
 
 
 def sweep_paper(
-    scenario: str | Path = "paper",
+    scenario: Scenario | str | Path = "paper",
     simulator: str | None = None,
     *,
     offset_m: float = 0.05,
@@ -185,7 +120,7 @@ def sweep_paper(
     """Shift each obstacle's start by offsets in ``[-offset_m, offset_m]`` per axis
     (a grid of ``samples`` values along each obstacle's x, y, z; or ``samples`` random
     draws when ``seed`` is given) and report how often the paper's outcome holds."""
-    loaded = _as_scenario(scenario)
+    loaded = as_scenario(scenario)
     robot = loaded.load_robot()
     count = len(loaded.obstacles)
     if seed is None:
@@ -206,10 +141,13 @@ def sweep_paper(
         shifted = shift_obstacles(loaded, offsets)
         metrics = {
             method: run_scenario(shifted, method, simulator, robot=robot, progress=progress).metrics
-            for method in METHODS
+            for method in PAPER_METHODS
         }
         outcome = paper_outcome(metrics)
         holds = all(outcome.values())
         held += holds
         rows.append({"offsets_m": offsets.tolist(), "outcome": outcome, "holds": holds})
     return {"cases": len(rows), "held": held, "fraction": held / len(rows), "rows": rows}
+
+
+__all__ = ["paper_outcome", "run_paper", "shift_obstacles", "sweep_paper"]

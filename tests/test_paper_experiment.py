@@ -1,14 +1,20 @@
-"""Section VI of the paper: the outcome table in both simulators (design.md §3)."""
+"""Section VI of the paper (rwoa.paper_experiment): the outcome table in both simulators
+(design.md §3)."""
 
 import json
 
+import numpy as np
 import pytest
 
-from rwoa.experiments import paper_outcome, run_paper
+from rwoa.errors import InvalidInput
+from rwoa.methods import PAPER_METHODS
+from rwoa.paper_experiment import paper_outcome, run_paper, shift_obstacles
+from rwoa.scenario_run import load
 
 EXPECTED = {"none": True, "ds": True, "rwoa": True}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("simulator", ["kinematic", "mujoco"])
 def test_paper_outcome_panda(simulator, tmp_path):
     summary = run_paper(tmp_path, "paper", simulator, progress=False)
@@ -20,6 +26,7 @@ def test_paper_outcome_panda(simulator, tmp_path):
     assert methods["rwoa"]["final_position_error_m"] <= 0.01
     assert methods["rwoa"]["final_orientation_error_rad"] <= 0.035
     assert summary["outcome"] == EXPECTED
+    assert tuple(methods) == PAPER_METHODS  # the registry's three, in order
     written = json.loads((tmp_path / "summary.json").read_text())
     assert set(written["methods"]) == {"none", "ds", "rwoa"}
     for method in ("none", "ds", "rwoa"):
@@ -28,6 +35,7 @@ def test_paper_outcome_panda(simulator, tmp_path):
     assert (tmp_path / "comparison.png").stat().st_size > 20_000
 
 
+@pytest.mark.slow
 def test_paper_outcome_talos_arm_with_torso():
     summary = run_paper(None, "paper_talos", "kinematic", progress=False)
     assert summary["outcome"] == EXPECTED
@@ -44,11 +52,13 @@ def test_paper_outcome_checker():
     assert paper_outcome({"rwoa": {**clear, "reached": False}}) == {"rwoa": False}
 
 
-def test_scenario_with_a_learned_seds_ds():
-    from rwoa.ds import SEDS
-    from rwoa.experiments import load, run_scenario
-
-    scenario = load("seds_reach")
-    assert isinstance(scenario.make_ds(), SEDS)
-    metrics = run_scenario(scenario, "rwoa", "kinematic", progress=False).metrics
-    assert not metrics["collision"] and metrics["reached"]
+def test_shift_obstacles_moves_each_whole_motion():
+    scenario = load("paper", check=False)
+    offsets = np.arange(3.0 * len(scenario.obstacles)).reshape(-1, 3) / 100.0  # [m]
+    shifted = shift_obstacles(scenario, offsets)
+    for k, (before, after) in enumerate(zip(scenario.obstacles, shifted.obstacles, strict=True)):
+        for t in (0.0, 1.7):
+            np.testing.assert_allclose(after.at(t).center, before.at(t).center + offsets[k])
+            np.testing.assert_array_equal(after.at(t).axes, before.at(t).axes)
+    with pytest.raises(InvalidInput, match="offsets"):
+        shift_obstacles(scenario, np.zeros((len(scenario.obstacles) + 1, 3)))

@@ -1,4 +1,4 @@
-"""Plots of a learned DS with its demonstrations (matplotlib, Agg backend; no math here)."""
+"""Streamline plots of a learned DS with its demonstrations (matplotlib, Agg backend)."""
 
 from __future__ import annotations
 

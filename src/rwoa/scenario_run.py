@@ -1,0 +1,93 @@
+"""Run one method on one scenario: the library function behind ``rwoa run``.
+
+:func:`run_scenario` builds the method's controller for the scenario, runs the episode in
+closed loop and (optionally) writes ``metrics.json``, ``trajectory.npz`` and plots.
+The paper's Section VI, three methods on its scenario, is :mod:`rwoa.paper_experiment`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+from rwoa.control import ControllerParams, make_controller
+
+if TYPE_CHECKING:
+    from rwoa.robot.model import RobotModel
+    from rwoa.sim import Episode
+    from rwoa.sim.scenario import Scenario
+
+
+def as_scenario(source: Scenario | str | Path, robot: RobotModel | None = None) -> Scenario:
+    """A loaded Scenario, from itself, a path or a shipped name."""
+    if isinstance(source, str | Path):
+        return load(source, robot)
+    return source
+
+
+class RunResult(NamedTuple):
+    """One method on one scenario."""
+
+    metrics: dict[str, Any]
+    episode: Episode
+
+
+def scenario_params(scenario: Scenario) -> ControllerParams:
+    """The scenario's ``[controller]`` table as :class:`ControllerParams`."""
+    if isinstance(scenario.controller_params, ControllerParams):
+        return scenario.controller_params
+    return ControllerParams.from_dict(dict(scenario.controller))
+
+
+def load(source: str | Path, robot: RobotModel | None = None, check: bool = True) -> Scenario:
+    """Load a scenario (path or shipped name) with its controller table validated."""
+    from rwoa.sim.scenario import load_scenario
+
+    return load_scenario(source, robot, check=check, params_factory=ControllerParams)
+
+
+def run_scenario(
+    scenario: Scenario | str | Path,
+    method: str,
+    simulator: str | None = None,
+    *,
+    robot: RobotModel | None = None,
+    out_dir: str | Path | None = None,
+    progress: bool | None = None,
+    plots: bool = True,
+) -> RunResult:
+    """Run ``method`` on ``scenario`` (a Scenario, a path or a shipped name).
+
+    With ``out_dir``, writes ``metrics.json``, ``trajectory.npz`` and (``plots``) PNG
+    plots there.
+    """
+    from rwoa.sim import compute_metrics, run_episode, save_trajectory, write_metrics
+
+    scenario = as_scenario(scenario, robot)
+    robot = scenario.load_robot() if robot is None else robot
+    params = scenario_params(scenario)
+    setup = scenario.episode_setup(robot)
+    controller = make_controller(
+        method, robot, scenario.make_ds(), params, target_orientation=setup.target_rotation
+    )
+    simulator = simulator or scenario.simulator
+    episode = run_episode(robot, controller, setup, simulator, method=method, progress=progress)
+    metrics = compute_metrics(episode)
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        write_metrics(out / "metrics.json", metrics)
+        save_trajectory(out / "trajectory.npz", episode)
+        if plots:
+            from rwoa.viz.plots import plot_episode
+
+            plot_episode(
+                episode,
+                out / "episode.png",
+                d_m=params.critical_distance,
+                d_i=params.influence_distance,
+            )
+    return RunResult(metrics, episode)
+
+
+__all__ = ["RunResult", "as_scenario", "load", "run_scenario", "scenario_params"]

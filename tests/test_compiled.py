@@ -1,21 +1,18 @@
-"""The compiled evaluation (rwoa.robot._compiled) against the Pinocchio + coal path:
-kinematics, GJK distances per shape kind, hill-climbing supports, critical points, the
-coal fallback in penetration, and bad input."""
+"""The compiled evaluation (rwoa.robot._compiled, called by rwoa.robot._evaluator)
+against the brute-force Pinocchio + coal path: kinematics, critical points, every near
+pair (the broad phase keeps them all), ties, the coal answer in deep contact, and bad
+input. GJK alone is tested in tests/test_gjk.py."""
 
 from __future__ import annotations
 
-import coal
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from rwoa.errors import InvalidInput
-from rwoa.geometry import superquadric_mesh
 from rwoa.obstacles import Obstacle
-from rwoa.robot import _compiled as K
-from rwoa.robot import load_robot
-from rwoa.robot._fast import FastEvaluator, hull_of
-from rwoa.rotations import as_rotation_matrix
+from rwoa.robot import KinematicState, load_robot
+from rwoa.robot._evaluator import CompiledEvaluator
 
 DISTANCE_TOLERANCE = 1e-6  # [m] both GJKs stop on a 1e-9 m duality gap; coal on hulls is
 # seen up to 1e-7 m above the compiled distance (which, a point of the Minkowski
@@ -31,123 +28,6 @@ def panda():
 @pytest.fixture(scope="module")
 def talos():
     return load_robot("talos_left_arm", with_torso=True)
-
-
-def random_rotation(rng):
-    return as_rotation_matrix(rng.normal(size=4))
-
-
-# --- GJK against coal, per shape kind ---------------------------------------------------
-def robot_shape(kind, rng):
-    """A (row, coal geometry, vertices, graph) of the given kind with random sizes."""
-    row = np.zeros(K.SHAPE_COLUMNS)
-    row[K.KIND] = kind
-    vertices, graph = np.zeros((0, 3)), np.ones(1, np.int64)
-    radius, half = rng.uniform(0.03, 0.1), rng.uniform(0.02, 0.15)
-    sizes = rng.uniform(0.03, 0.12, 3)
-    if kind == K.SPHERE:
-        row[K.INFLATION] = radius
-        geometry = coal.Sphere(radius)
-    elif kind == K.CAPSULE:
-        row[K.INFLATION], row[K.HALF_LENGTH] = radius, half
-        geometry = coal.Capsule(radius, 2 * half)
-    elif kind == K.CYLINDER:
-        row[K.SIZE], row[K.HALF_LENGTH] = radius, half
-        geometry = coal.Cylinder(radius, 2 * half)
-    elif kind == K.BOX:
-        row[K.SIZE : K.SIZE + 3] = sizes
-        geometry = coal.Box(*(2 * sizes))
-    elif kind == K.ELLIPSOID:
-        row[K.SIZE : K.SIZE + 3] = sizes
-        geometry = coal.Ellipsoid(*sizes)
-    else:
-        points = rng.normal(size=(60, 3)) * sizes
-        hull = hull_of(points)
-        vertices, graph = hull.vertices, _graph(hull)
-        geometry = _coal_convex(points)
-    return row, geometry, vertices, graph
-
-
-def _graph(hull):
-    count = hull.vertices.shape[0]
-    return np.concatenate((hull.adjacency_start + count + 1, hull.adjacency)).astype(np.int64)
-
-
-def _coal_convex(points):
-    from rwoa.robot.distance import _convex_from_points
-
-    return _convex_from_points(points)
-
-
-def coal_distance(geometry_a, pose_a, geometry_b, pose_b):
-    request = coal.DistanceRequest()
-    request.enable_signed_distance = True
-    request.gjk_tolerance = 1e-10
-    result = coal.DistanceResult()
-    coal.distance(
-        geometry_a,
-        coal.Transform3s(*pose_a),
-        geometry_b,
-        coal.Transform3s(*pose_b),
-        request,
-        result,
-    )
-    return result.min_distance, result.getNearestPoint1(), result.getNearestPoint2()
-
-
-@pytest.mark.parametrize("kind", [K.SPHERE, K.CAPSULE, K.CYLINDER, K.BOX, K.ELLIPSOID, K.CONVEX])
-@pytest.mark.parametrize("obstacle_kind", [K.ELLIPSOID, K.CONVEX])
-def test_gjk_matches_coal_for_separated_shapes(kind, obstacle_kind):
-    rng = np.random.default_rng(100 * kind + obstacle_kind)
-    checked = 0
-    for _ in range(40):
-        row_a, geometry_a, vertices_a, graph_a = robot_shape(kind, rng)
-        row_b, geometry_b, vertices_b, graph_b = robot_shape(obstacle_kind, rng)
-        pose_a = (random_rotation(rng), rng.uniform(-0.3, 0.3, 3))
-        pose_b = (random_rotation(rng), rng.uniform(-0.3, 0.3, 3))
-        expected, on_a, on_b = coal_distance(geometry_a, pose_a, geometry_b, pose_b)
-        if expected <= 1e-3:
-            continue  # overlapping: coal's EPA answers those (tested below)
-        points, simplex = np.empty(6), np.empty((4, 10))
-        core, converged, _, _ = K.gjk(
-            row_a, pose_a[0], pose_a[1], vertices_a, graph_a, 0,
-            row_b, pose_b[0], pose_b[1], vertices_b, graph_b, 0, points, simplex,
-        )  # fmt: skip
-        assert converged
-        distance = core - row_a[K.INFLATION]
-        assert abs(distance - expected) < DISTANCE_TOLERANCE
-        normal = (points[:3] - points[3:]) / core
-        np.testing.assert_allclose(
-            points[:3] - row_a[K.INFLATION] * normal, on_a, atol=POINT_TOLERANCE
-        )
-        np.testing.assert_allclose(points[3:], on_b, atol=POINT_TOLERANCE)
-        checked += 1
-    assert checked >= 15
-
-
-def test_gjk_reports_overlapping_cores():
-    rng = np.random.default_rng(3)
-    row_a, _, vertices, graph = robot_shape(K.CAPSULE, rng)
-    row_b, _, _, _ = robot_shape(K.ELLIPSOID, rng)
-    points, simplex = np.empty(6), np.empty((4, 10))
-    core, converged, _, _ = K.gjk(
-        row_a, np.eye(3), np.zeros(3), vertices, graph, 0,
-        row_b, random_rotation(rng), np.array([0.0, 0.01, 0.0]), vertices, graph, 0,
-        points, simplex,
-    )  # fmt: skip
-    assert converged and core == 0.0
-
-
-def test_hill_climbing_finds_the_support_vertex():
-    rng = np.random.default_rng(4)
-    vertices, faces = superquadric_mesh(np.array([0.1, 0.05, 0.2]), np.array([2, 2, 2]), 24)
-    hull = hull_of(vertices)
-    graph = _graph(hull)
-    for _ in range(200):
-        direction = rng.normal(size=3)
-        start = int(rng.integers(hull.vertices.shape[0]))
-        best = K._climb(hull.vertices, graph, 0, start, *direction)
-        assert hull.vertices[best] @ direction == pytest.approx((hull.vertices @ direction).max())
 
 
 # --- the whole evaluation against the exact path ----------------------------------------
@@ -201,6 +81,10 @@ def test_compiled_evaluation_matches_pinocchio_and_coal(name, panda, talos):
         for influence in (0.05, 0.3):
             mine = robot.evaluate(q, obstacles, influence)
             exact = robot.evaluate_exact(q, obstacles, influence)
+            # the compiled evaluator returns the state itself, in the contract's layouts
+            assert type(mine) is KinematicState and mine.pairs is None
+            assert mine.ee_rotation.shape == (3, 3) and mine.ee_rotation.flags.c_contiguous
+            assert mine.ee_jacobian.shape == (6, robot.dof)
             np.testing.assert_allclose(mine.ee_position, exact.ee_position, atol=1e-12)
             np.testing.assert_allclose(mine.ee_rotation, exact.ee_rotation, atol=1e-12)
             np.testing.assert_allclose(mine.ee_jacobian, exact.ee_jacobian, atol=1e-12)
@@ -274,7 +158,7 @@ def test_bad_input_gives_clear_errors(panda):
 def test_models_with_other_joint_types_keep_the_exact_path():
     model = pin.Model()
     model.addJoint(0, pin.JointModelRUBZ(), pin.SE3.Identity(), "continuous")
-    assert FastEvaluator.build(model, 0, engine=None) is None
+    assert CompiledEvaluator.build(model, 0, shapes=(), mesh_tolerance=1e-3) is None
 
 
 @pytest.mark.parametrize("name", ["panda", "talos"])
@@ -295,3 +179,43 @@ def test_compiled_pairs_match_pinocchio_and_coal(name, panda, talos):
         assert_same_point(robot, q, mine.ee, exact.ee)
         total += len(mine.pairs)
     assert total >= 100
+
+
+@pytest.mark.parametrize("name", ["panda", "talos"])
+def test_broad_phase_keeps_every_pair_within_the_influence_distance(name, panda, talos):
+    """The compiled broad phase (bounding spheres of groups, then of shapes) culls no pair
+    that the brute-force path, which queries every pair, finds within reach."""
+    robot = {"panda": panda, "talos": talos}[name]
+    rng = np.random.default_rng(14)
+    kept = 0
+    for _ in range(5):
+        q, obstacles = scene(robot, rng)
+        for influence in (0.05, 0.3):
+            mine = robot.evaluate(q, obstacles, influence, pairs=True).pairs
+            every = robot.pair_distances(q, obstacles, influence)
+            assert [(p.geometry, p.obstacle_index) for p in mine] == [
+                (p.geometry, p.obstacle_index) for p in every
+            ]
+            for pair, other in zip(mine, every, strict=True):
+                assert abs(pair.distance - other.distance) < DISTANCE_TOLERANCE
+            kept += len(mine)
+    assert kept >= 20
+
+
+def test_ties_go_to_the_lower_obstacle_index_on_both_paths(panda):
+    q = panda.q_default
+    elbow = panda.frame_pose(q, "panda_link4").position
+    hand = panda.ee_position(q)
+    one = Obstacle(center=elbow + [0.12, 0.0, 0.05], axes=[0.05, 0.06, 0.07])
+    two = Obstacle(center=hand + [0.1, 0.05, 0.0], axes=[0.05, 0.05, 0.05])
+    # each obstacle twice: the distances to the two copies tie exactly
+    for obstacles in ([one, one, two, two], [two, one, two, one]):
+        first = [next(i for i, o in enumerate(obstacles) if o is k) for k in obstacles]
+        for state in (
+            panda.evaluate(q, obstacles, 0.5),
+            panda.evaluate(q, obstacles, 0.5, pairs=True),
+            panda.evaluate_exact(q, obstacles, 0.5),
+            panda.evaluate_exact(q, obstacles, 0.5, pairs=True),
+        ):
+            for point in (state.body, state.ee):
+                assert point.obstacle_index == first[point.obstacle_index]

@@ -1,5 +1,6 @@
-"""Link-obstacle distances: exactness against dense surface sampling, penetration, the
-broad phase, normals, critical points (Section IV.B) and the EE / body split."""
+"""Link-obstacle distances by brute force (rwoa.robot.distance): exactness against dense
+surface sampling, penetration, normals, critical points (Section IV.B), ties, the EE /
+body split, and results that do not depend on what was queried before."""
 
 from __future__ import annotations
 
@@ -13,7 +14,8 @@ from scipy.spatial import ConvexHull, cKDTree
 
 from rwoa.geometry import superquadric_points
 from rwoa.obstacles import Obstacle
-from rwoa.robot import load_robot
+from rwoa.robot import load_robot, shapes
+from rwoa.robot.shapes import obstacle_shape
 
 SAMPLING = 3e-3  # [m] how far a dense-sampling minimum may sit above the exact one
 
@@ -211,18 +213,25 @@ def scene(robot, rng, count=10):
     return q, obstacles
 
 
-def test_broad_phase_keeps_every_pair_within_the_influence_distance(panda, talos):
+def test_pair_distances_are_every_pair_within_the_influence_distance(panda, talos):
+    """Every pair is queried: the pairs within a distance are those of all pairs that are
+    within it, and ``broad_phase`` (kept for callers) changes nothing."""
     rng = np.random.default_rng(14)
     for robot in (panda, talos):
         for _ in range(5):
             q, obstacles = scene(robot, rng)
+            every = robot.pair_distances(q, obstacles)
+            assert len(every) == len(obstacles) * len(robot.collision_shapes)
             for influence in (0.05, 0.3):
-                with_culling = pairs_by_key(robot.pair_distances(q, obstacles, influence))
+                near = pairs_by_key(robot.pair_distances(q, obstacles, influence))
                 without = pairs_by_key(
                     robot.pair_distances(q, obstacles, influence, broad_phase=False)
                 )
-                assert with_culling.keys() == without.keys()
-                for key, pair in with_culling.items():
+                assert near.keys() == without.keys()
+                assert near.keys() == {
+                    k for k, p in pairs_by_key(every).items() if p.distance <= influence
+                }
+                for key, pair in near.items():
                     assert pair.distance == without[key].distance
                     np.testing.assert_array_equal(pair.normal, without[key].normal)
 
@@ -251,7 +260,7 @@ def test_critical_points_are_the_minimum_over_pairs(panda, talos):
     for robot in (panda, talos):
         for _ in range(8):
             q, obstacles = scene(robot, rng)
-            state = robot.evaluate_exact(q, obstacles, 0.3)  # branch and bound (coal)
+            state = robot.evaluate_exact(q, obstacles, 0.3)  # minima over every pair
             with_pairs = robot.evaluate_exact(q, obstacles, 0.3, pairs=True)  # minima of pairs
             pairs = robot.pair_distances(q, obstacles, 0.3)
             assert state.pairs is None and len(with_pairs.pairs) == len(pairs)
@@ -335,8 +344,10 @@ def test_identical_obstacle_shapes_share_a_coal_shape_but_not_a_pose(panda):
     q = panda.q_default
     one = Obstacle(center=[0.45, 0.0, 0.45], axes=[0.08, 0.08, 0.08])
     two = Obstacle(center=[0.2, 0.3, 0.6], axes=[0.08, 0.08, 0.08])
-    engine = panda._distances
-    assert engine.obstacle_shape(one) is engine.obstacle_shape(two)
+    tolerance = panda._distances.mesh_tolerance
+    assert obstacle_shape(one.axes, one.powers, tolerance) is obstacle_shape(
+        two.axes, two.powers, tolerance
+    )
     both = panda.clearance(q, [one, two])
     assert both.body_per_obstacle[0] == panda.clearance(q, [one]).body
     assert both.body_per_obstacle[1] == panda.clearance(q, [two]).body
@@ -364,22 +375,22 @@ def test_closest_pairs(panda):
 
 
 def test_many_distinct_shapes_keep_results_exact():
-    """More obstacle shapes than the slot pool holds: the pools start afresh, results
-    stay those of a fresh model."""
-    from rwoa.robot import distance
-
+    """More obstacle shapes than are kept built: results stay those of a fresh model,
+    whatever was queried before."""
     robot = load_robot("panda")
-    fresh = load_robot("panda")
     q = robot.q_default
     point = robot.frame_pose(q, "panda_link4").position
     many = [
-        Obstacle(center=point + [0.2, 0.0, 0.0], axes=[0.05 + 0.001 * i, 0.06, 0.07])
-        for i in range(distance._MAX_SLOTS + 6)
+        Obstacle(center=point + [0.2, 0.0, 0.0], axes=[0.05 + 0.0001 * i, 0.06, 0.07])
+        for i in range(shapes._OBSTACLE_SHAPES + 6)
     ]
     for obstacle in many:
         robot.evaluate_exact(q, [obstacle], 0.5)
-    # All at once, in one step (more than the pool's cap).
+    # All at once, in one step (more than are kept built).
     state = robot.evaluate_exact(q, many, 0.5)
+    clearance = robot.clearance(q, many[:3]).body
+    shapes._built_shape.cache_clear()  # start afresh: a fresh model and fresh shapes
+    fresh = load_robot("panda")
     expected = min(p.distance for p in fresh.pair_distances(q, many) if p.link in robot.body_links)
     assert state.body.distance == expected
-    assert robot.clearance(q, many[:3]).body == fresh.clearance(q, many[:3]).body
+    assert clearance == fresh.clearance(q, many[:3]).body

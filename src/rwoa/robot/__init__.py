@@ -6,19 +6,24 @@ Pinocchio and coal are imported in this package only; everything it returns is n
   portions, and ``evaluate(q, obstacles, influence_distance)``, the one call per control
   step that returns a :class:`KinematicState`.
 * :func:`load_robot` / :func:`list_robots`: the robots shipped by example-robot-data.
-* Results: :class:`Pose`, :class:`CriticalPoint`, :class:`PairDistance`,
-  :class:`Clearance`.
+* Results (:mod:`rwoa.robot.results`): :class:`Pose`, :class:`CriticalPoint`,
+  :class:`PairDistance`, :class:`PortionClearance`.
+
+Modules: ``model`` (the class), ``portions`` (EE / body split from the URDF tree),
+``shapes`` (the coal shapes of robot and obstacles), ``distance`` (brute-force exact
+distances, the reference), ``_evaluator`` + ``_compiled`` (the compiled evaluation, on
+``_kinematics`` and ``_gjk``; array layouts in ``_kernel_layout``), ``robots``, ``ik``.
 """
 
-from rwoa.robot.distance import PairDistance
-from rwoa.robot.model import Clearance, CriticalPoint, KinematicState, Pose, RobotModel
+from rwoa.robot.model import RobotModel
+from rwoa.robot.results import CriticalPoint, KinematicState, PairDistance, PortionClearance, Pose
 from rwoa.robot.robots import RobotInfo, list_robots, load_robot, robot_data_dir
 
 __all__ = [
-    "Clearance",
     "CriticalPoint",
     "KinematicState",
     "PairDistance",
+    "PortionClearance",
     "Pose",
     "RobotInfo",
     "RobotModel",

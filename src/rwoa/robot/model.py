@@ -8,18 +8,15 @@ the EE Jacobian (6, n) has linear rows first, then angular rows
 (``pin.LOCAL_WORLD_ALIGNED`` at the EE point); a point Jacobian (3, n) is the linear
 velocity Jacobian of a material point of a link.
 
-Portions (which collision geometry counts as EE and which as body):
+Portions (which collision geometry counts as EE and which as body) are
+:mod:`rwoa.robot.portions`'; collision shapes :mod:`rwoa.robot.shapes`'. Distances
+come from two implementations that the tests hold together: the compiled one
+(:mod:`rwoa.robot._compiled`, used by :meth:`RobotModel.evaluate`) and the brute-force
+one (:mod:`rwoa.robot.distance`, coal on every pair: :meth:`RobotModel.evaluate_exact`,
+:meth:`~RobotModel.pair_distances`, :meth:`~RobotModel.clearance`, and the evaluation of
+models the compiled kernel does not handle).
 
-* **EE portion**: the link that carries the EE frame and every link below it in the
-  URDF tree (hand, fingers). If that link has no collision geometry, the nearest
-  ancestor link that has some takes its place (e.g. a TCP link without geometry).
-* **body portion**: every other link that moves with at least one controlled joint.
-  Links rigidly attached to the fixed base (the Panda's ``panda_link0``, a humanoid's
-  legs when only the arm moves) are in neither portion: no joint motion can move them
-  away from an obstacle.
-
-Both can be overridden by link names. A ``RobotModel`` holds one ``pin.Data``: use one
-model per thread.
+A ``RobotModel`` holds one ``pin.Data``: use one model per thread.
 """
 
 from __future__ import annotations
@@ -27,68 +24,33 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import NamedTuple
-from xml.etree import ElementTree
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 import pinocchio as pin
 
 from rwoa._validate import finite_array, positive_scalar
 from rwoa.errors import InvalidInput
-from rwoa.robot import _compiled
-from rwoa.robot._fast import FastEvaluator
-from rwoa.robot.distance import BODY, EE, DistanceEngine, PairDistance, build_collision_shapes
+from rwoa.robot._evaluator import CompiledEvaluator
+from rwoa.robot.distance import ExactDistances
+from rwoa.robot.portions import portions
+from rwoa.robot.results import (
+    CriticalPoint,
+    KinematicState,
+    PairDistance,
+    PortionClearance,
+    Pose,
+)
+from rwoa.robot.shapes import BODY, EE, build_collision_shapes
+
+if TYPE_CHECKING:
+    from rwoa.obstacles import Obstacle
 
 _EE_FRAME = "rwoa_ee"
 _FLOAT64 = np.dtype(np.float64)
-_new_tuple = tuple.__new__  # builds a NamedTuple without its Python-level __new__
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _WORLD = pin.ReferenceFrame.WORLD
-
-
-class Pose(NamedTuple):
-    """A rigid pose in the world frame."""
-
-    rotation: np.ndarray  # (3, 3) world <- frame
-    position: np.ndarray  # (3,) [m]
-
-
-class CriticalPoint(NamedTuple):
-    """Closest point of a robot portion to an obstacle (paper C_0, Eq 16-20; d_e, Eq 25)."""
-
-    distance: float  # signed [m], < 0 when penetrating (|d_0| of Eq 20-24)
-    point_on_robot: np.ndarray  # (3,) world [m], C_0
-    point_on_obstacle: np.ndarray  # (3,) world [m]
-    normal: np.ndarray  # (3,) unit, obstacle -> robot (n_0 of Eq 20)
-    link: str  # URDF link of the robot point
-    geometry: str  # collision shape name (Pinocchio name; merged ones joined by "+")
-    obstacle_index: int  # index into the obstacle list
-    jacobian: np.ndarray  # (3, n) linear velocity Jacobian of the robot point (J_0, Eq 16)
-
-
-class KinematicState(NamedTuple):
-    """Everything the controller needs at one configuration (one call per control step)."""
-
-    ee_position: np.ndarray  # (3,) [m], EE point
-    ee_rotation: np.ndarray  # (3, 3) world <- EE frame
-    ee_jacobian: np.ndarray  # (6, n), linear rows first, world-aligned at the EE point (J)
-    body: CriticalPoint | None  # C_0 within the influence distance, else None
-    ee: CriticalPoint | None  # EE portion's closest point within it (d_e), else None
-    pairs: tuple[CriticalPoint, ...] | None  # every near pair, when asked for, else None
-
-
-class Clearance(NamedTuple):
-    """Minimum signed distances [m] (inf without obstacles)."""
-
-    ee: float  # over the EE portion and all obstacles
-    body: float  # over the body portion and all obstacles
-    ee_per_obstacle: np.ndarray  # (N,) EE portion to each obstacle
-    body_per_obstacle: np.ndarray  # (N,) body portion to each obstacle
-
-    @property
-    def minimum(self) -> float:
-        """Minimum over both portions [m]."""
-        return min(self.ee, self.body)
 
 
 class RobotModel:
@@ -115,7 +77,9 @@ class RobotModel:
         ee_geometries, body_geometries: Pinocchio names of each portion's geometries.
         collision_shapes: Names of the shapes the distance queries use (merged capsules
             join their Pinocchio names with ``+``; results name these).
-        pinocchio_model: The reduced ``pin.Model`` (with the EE and bound frames added).
+        compiled: Whether :meth:`evaluate` runs compiled (1-DoF revolute or prismatic
+            joints, coal primitive or convex shapes, n >= 3), else brute force.
+        pinocchio_model: The reduced ``pin.Model`` (with the EE frame added).
         collision_model: The reduced collision ``pin.GeometryModel`` as loaded.
     """
 
@@ -167,38 +131,27 @@ class RobotModel:
         portion_of_link = {link: EE for link in ee_links}
         portion_of_link.update({link: BODY for link in body_links})
         shapes = build_collision_shapes(model, collision_model, portion_of_link, merge_capsules)
-        self._distances = DistanceEngine(model, shapes, mesh_tolerance)
+        self._distances = ExactDistances(shapes, mesh_tolerance)
         self._data = model.createData()
         # the compiled evaluation (None for joint or shape types it does not handle)
-        self._fast = (
-            FastEvaluator.build(model, self._ee_id, self._distances) if self.dof >= 3 else None
+        self._compiled = (
+            CompiledEvaluator.build(model, self._ee_id, shapes, mesh_tolerance)
+            if self.dof >= 3
+            else None
         )
-        self.compiled = self._fast is not None
+        self.compiled = self._compiled is not None
         self._q_shape = (self.dof,)
-        C = _compiled
-        self._record_slices = tuple(
-            (
-                (record + C.SCALARS, C.SHAPE),
-                (record + C.ROBOT_POINT, slice(0, 3)),
-                (record + C.OBSTACLE_POINT, slice(0, 3)),
-                (record + C.NORMAL, slice(0, 3)),
-                (record + C.SCALARS, C.DISTANCE),
-                (record + C.SCALARS, C.OBSTACLE),
-                slice(C.OUT_POINT_JACOBIAN + 3 * portion, C.OUT_POINT_JACOBIAN + 3 * portion + 3),
-            )
-            for portion, record in enumerate((C.OUT_RECORDS, C.OUT_RECORDS + C.RECORD_ROWS))
-        )
         self._joint_of_link = {
             f.name: int(f.parentJoint) for f in model.frames if f.type == pin.FrameType.BODY
         }
         self._joint_of_shape = {s.name: s.joint for s in shapes}
+        self._portion_of_shape = {s.name: s.portion for s in shapes}
         self.geometry_names = tuple(g.name for g in collision_model.geometryObjects)
         self.ee_geometries = tuple(n for s in shapes if s.portion == EE for n in s.geometry_names)
         self.body_geometries = tuple(
             n for s in shapes if s.portion == BODY for n in s.geometry_names
         )
         self.collision_shapes = tuple(s.name for s in shapes)
-        self._shape_names = tuple((s.link, s.name) for s in shapes)
 
     # --- construction -------------------------------------------------------------------
     @classmethod
@@ -301,31 +254,9 @@ class RobotModel:
             raise InvalidInput("ee_frame", ee_frame, f"frame names of the model: {frame_names}")
         offset = np.zeros(3) if ee_offset is None else finite_array("ee_offset", ee_offset, (3,))
 
-        links_with_geometry = {
-            model.frames[g.parentFrame].name for g in collision_model.geometryObjects
-        }
-        link_names = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
-        parent_of, child_of_joint = _urdf_tree(urdf_path)
-        ee_link = _ee_link(model, ee_frame, links_with_geometry, parent_of, child_of_joint)
-        default_ee = [
-            link
-            for link in link_names
-            if link in links_with_geometry and _is_below(link, ee_link, parent_of)
-        ]
-        moving = [
-            link
-            for link in link_names
-            if link in links_with_geometry
-            and model.frames[model.getFrameId(link, pin.FrameType.BODY)].parentJoint > 0
-        ]
-        ee_links_t = _check_links("ee_links", ee_links, link_names, default_ee)
-        body_links_t = _check_links(
-            "body_links", body_links, link_names, [k for k in moving if k not in ee_links_t]
+        ee_links_t, body_links_t = portions(
+            model, collision_model, urdf_path, ee_frame, ee_links, body_links
         )
-        overlap = set(ee_links_t) & set(body_links_t)
-        if overlap:
-            raise InvalidInput("body_links", sorted(overlap), "links not in the EE portion")
-
         lower = np.array(model.lowerPositionLimit)
         upper = np.array(model.upperPositionLimit)
         if q_default is None:
@@ -350,7 +281,7 @@ class RobotModel:
         )
 
     # --- input checks -------------------------------------------------------------------
-    def check_q(self, q) -> np.ndarray:
+    def check_q(self, q: npt.ArrayLike) -> np.ndarray:
         """``q`` as a float array (n,), or :class:`InvalidInput` (fast for a valid array)."""
         if (
             type(q) is np.ndarray
@@ -375,7 +306,7 @@ class RobotModel:
         return joint
 
     # --- kinematics ---------------------------------------------------------------------
-    def frame_pose(self, q, frame: str) -> Pose:
+    def frame_pose(self, q: npt.ArrayLike, frame: str) -> Pose:
         """World pose of any Pinocchio frame at ``q``."""
         q = self.check_q(q)
         model = self.pinocchio_model
@@ -385,24 +316,24 @@ class RobotModel:
         placement = pin.updateFramePlacement(model, self._data, model.getFrameId(frame))
         return Pose(placement.rotation.copy(), placement.translation.copy())
 
-    def ee_pose(self, q) -> Pose:
+    def ee_pose(self, q: npt.ArrayLike) -> Pose:
         """World pose of the EE frame moved to the EE point (rotation of ``ee_frame``)."""
         q = self.check_q(q)
         pin.forwardKinematics(self.pinocchio_model, self._data, q)
         placement = pin.updateFramePlacement(self.pinocchio_model, self._data, self._ee_id)
         return Pose(placement.rotation.copy(), placement.translation.copy())
 
-    def ee_position(self, q) -> np.ndarray:
+    def ee_position(self, q: npt.ArrayLike) -> np.ndarray:
         """World position [m] of the EE point (3,)."""
         return self.ee_pose(q).position
 
-    def ee_jacobian(self, q) -> np.ndarray:
+    def ee_jacobian(self, q: npt.ArrayLike) -> np.ndarray:
         """EE Jacobian (6, n): linear rows first, world-aligned axes at the EE point."""
         q = self.check_q(q)
         pin.computeJointJacobians(self.pinocchio_model, self._data, q)
         return pin.getFrameJacobian(self.pinocchio_model, self._data, self._ee_id, _LWA)
 
-    def point_jacobian(self, q, link: str, point) -> np.ndarray:
+    def point_jacobian(self, q: npt.ArrayLike, link: str, point: npt.ArrayLike) -> np.ndarray:
         """Linear velocity Jacobian (3, n) of the material point of ``link`` that is at
         world position ``point`` [m] (3,) at configuration ``q`` (J_0 of Eq 16)."""
         q = self.check_q(q)
@@ -424,8 +355,8 @@ class RobotModel:
 
     def evaluate(
         self,
-        q,
-        obstacles: Sequence,
+        q: npt.ArrayLike,
+        obstacles: Sequence[Obstacle],
         influence_distance: float,
         pairs: bool = False,
         *,
@@ -447,87 +378,29 @@ class RobotModel:
         """
         if not influence_distance >= 0.0:
             raise InvalidInput("influence_distance", influence_distance, "a distance >= 0 [m]")
-        fast = self._fast
+        compiled = self._compiled
         if (
-            fast is not None
+            compiled is not None
             and type(q) is np.ndarray
             and q.dtype is _FLOAT64
             and q.shape == self._q_shape
-        ):  # the compiled path checks that q is finite
-            if not pairs:
-                out = fast(q, obstacles, float(influence_distance), rows)
-                if out.item(_compiled.OUT_STATUS, 0) == _compiled.FOUND:
-                    return self._state(out)
-            else:
-                out, near = fast.pairs(q, obstacles, float(influence_distance), rows)
-                if out.item(_compiled.OUT_STATUS, 0) == _compiled.FOUND:
-                    return self._state(out)._replace(pairs=self._pairs(near))
+        ):  # the compiled path checks that q is finite (None if not)
+            state = compiled.evaluate(q, obstacles, float(influence_distance), pairs, rows)
+            if state is not None:
+                return state
         return self.evaluate_exact(q, obstacles, influence_distance, pairs)
 
-    def _pairs(self, near: np.ndarray) -> tuple[CriticalPoint, ...]:
-        """CriticalPoints of the compiled kernel's pair rows (views into them)."""
-        C, n = _compiled, self.dof
-        found = []
-        for row in near:
-            link, name = self._shape_names[int(row[3 * C.SCALARS + C.SHAPE])]
-            found.append(
-                _new_tuple(
-                    CriticalPoint,
-                    (
-                        float(row[3 * C.SCALARS + C.DISTANCE]),
-                        row[3 * C.ROBOT_POINT : 3 * C.ROBOT_POINT + 3],
-                        row[3 * C.OBSTACLE_POINT : 3 * C.OBSTACLE_POINT + 3],
-                        row[3 * C.NORMAL : 3 * C.NORMAL + 3],
-                        link,
-                        name,
-                        int(row[3 * C.SCALARS + C.OBSTACLE]),
-                        row[C.PAIR_COLUMNS :].reshape(3, n),
-                    ),
-                )
-            )
-        return tuple(found)
-
-    def _state(self, out: np.ndarray) -> KinematicState:
-        """KinematicState from the compiled kernel's output (views into it)."""
-        found: list[CriticalPoint | None] = [None, None]
-        for portion, (shape, robot, obstacle, normal, distance, index, jacobian) in enumerate(
-            self._record_slices
-        ):
-            shape_index = int(out.item(shape))
-            if shape_index >= 0:
-                link, name = self._shape_names[shape_index]
-                found[portion] = _new_tuple(
-                    CriticalPoint,
-                    (
-                        out.item(distance),
-                        out[robot],
-                        out[obstacle],
-                        out[normal],
-                        link,
-                        name,
-                        int(out.item(index)),
-                        out[jacobian],
-                    ),
-                )
-        return _new_tuple(
-            KinematicState,
-            (
-                out[_compiled.OUT_EE_POSITION, :3],
-                # a C-contiguous copy, as every other array here (compiled consumers
-                # then see one memory layout)
-                out[_compiled.OUT_EE_ROTATION : _compiled.OUT_EE_ROTATION + 3, :3].copy(),
-                out[:6],
-                found[0],
-                found[1],
-                None,
-            ),
-        )
-
     def evaluate_exact(
-        self, q, obstacles: Sequence, influence_distance: float, pairs: bool = False
+        self,
+        q: npt.ArrayLike,
+        obstacles: Sequence[Obstacle],
+        influence_distance: float,
+        pairs: bool = False,
     ) -> KinematicState:
-        """:meth:`evaluate` with Pinocchio and coal only (no compiled kernel): the
-        reference the compiled path is tested against, and its fallback."""
+        """:meth:`evaluate` with Pinocchio and coal only, by brute force (every pair one
+        coal query, minima over all of them; ties go to the lower obstacle index, then
+        the lower shape index): the reference the compiled path is tested against, and
+        its fallback."""
         q = self.check_q(q)
         if not influence_distance >= 0.0:
             raise InvalidInput("influence_distance", influence_distance, "a distance >= 0 [m]")
@@ -537,71 +410,65 @@ class RobotModel:
         ee_rotation = placement.rotation.copy()
         ee_position = placement.translation.copy()
         ee_jacobian = pin.getFrameJacobian(model, data, self._ee_id, _LWA)
-        body = ee = near = None
-        if obstacles:
-            engine = self._distances
-            engine.update_placements(data)
-            if pairs:  # every near pair; the critical points are their minima
-                near = tuple(
-                    self._with_jacobian(p)
-                    for p in engine.pairs(data, obstacles, influence_distance)
-                )
-                for point in near:
-                    if self.portion_of(point.geometry) == EE:
-                        ee = point if ee is None or point.distance < ee.distance else ee
-                    elif body is None or point.distance < body.distance:
-                        body = point
+        found = self._distances.pairs(data, obstacles, influence_distance)
+        near = tuple(self._with_jacobian(pair) for pair in found) if pairs else None
+        closest: dict[str, int | None] = {BODY: None, EE: None}  # index into found
+        for i, pair in enumerate(found):
+            portion = self._portion_of_shape[pair.geometry]
+            best = closest[portion]
+            if best is None or pair.distance < found[best].distance:
+                closest[portion] = i
+        points: list[CriticalPoint | None] = []
+        for index in (closest[BODY], closest[EE]):
+            if index is None:
+                points.append(None)
+            elif near is not None:
+                points.append(near[index])
             else:
-                closest_body, closest_ee = engine.closest(data, obstacles, influence_distance)
-                if closest_body is not None:
-                    body = self._with_jacobian(closest_body)
-                if closest_ee is not None:
-                    ee = self._with_jacobian(closest_ee)
-        elif pairs:
-            near = ()
-        return KinematicState(ee_position, ee_rotation, ee_jacobian, body, ee, near)
+                points.append(self._with_jacobian(found[index]))
+        return KinematicState(ee_position, ee_rotation, ee_jacobian, points[0], points[1], near)
 
     def pair_distances(
         self,
-        q,
-        obstacles: Sequence,
+        q: npt.ArrayLike,
+        obstacles: Sequence[Obstacle],
         influence_distance: float = math.inf,
         broad_phase: bool = True,
     ) -> list[PairDistance]:
-        """Every (collision shape, obstacle) pair within ``influence_distance`` [m].
+        """Every (collision shape, obstacle) pair within ``influence_distance`` [m],
+        ordered by obstacle, then shape.
 
-        ``broad_phase=False`` queries every pair exactly (same result, slower).
+        Every pair is queried exactly; ``broad_phase`` is kept for callers of the former
+        culled query and changes nothing.
         """
         q = self.check_q(q)
         if not influence_distance >= 0.0:
             raise InvalidInput("influence_distance", influence_distance, "a distance >= 0 [m]")
         pin.forwardKinematics(self.pinocchio_model, self._data, q)
-        self._distances.update_placements(self._data)
-        return self._distances.pairs(self._data, obstacles, influence_distance, broad_phase)
+        return self._distances.pairs(self._data, obstacles, influence_distance)
 
     def portion_of(self, geometry: str) -> str:
         """``"ee"`` or ``"body"`` for a collision shape name (as in results)."""
-        index = self._distances.shape_index.get(geometry)
-        if index is None:
+        portion = self._portion_of_shape.get(geometry)
+        if portion is None:
             raise InvalidInput("geometry", geometry, f"collision shapes: {self.collision_shapes}")
-        return self._distances.shapes[index].portion
+        return portion
 
-    def clearance(self, q, obstacles: Sequence) -> Clearance:
+    def clearance(self, q: npt.ArrayLike, obstacles: Sequence[Obstacle]) -> PortionClearance:
         """Minimum signed distances of the EE and body portions to the obstacles (exact,
         every pair; negative when penetrating, inf without obstacles)."""
         q = self.check_q(q)
         pin.forwardKinematics(self.pinocchio_model, self._data, q)
-        self._distances.update_placements(self._data)
         minima = self._distances.minima(self._data, obstacles)
         ee, body = minima[EE], minima[BODY]
-        return Clearance(
+        return PortionClearance(
             float(ee.min(initial=math.inf)), float(body.min(initial=math.inf)), ee, body
         )
 
     def closest_pairs(
         self,
-        q,
-        obstacles: Sequence,
+        q: npt.ArrayLike,
+        obstacles: Sequence[Obstacle],
         k: int,
         influence_distance: float = math.inf,
         portion: str | None = None,
@@ -627,7 +494,7 @@ class RobotModel:
         pin.computeJointJacobians(self.pinocchio_model, self._data, self.check_q(q))
         return [self._with_jacobian(p) for p in chosen]
 
-    def mesh_error(self, obstacle) -> float:
+    def mesh_error(self, obstacle: Obstacle) -> float:
         """Error bound [m] of the shape used for ``obstacle`` (0 for an ellipsoid)."""
         return self._distances.mesh_error(obstacle)
 
@@ -653,71 +520,4 @@ class RobotModel:
         )
 
 
-# --- link tree helpers -------------------------------------------------------------------
-# The link tree is read from the URDF itself: Pinocchio's reduced models can carry frames
-# whose parent index points at themselves (locked joints' frames), so frame parents are
-# not followed for anything but the user's operational frames.
-def _urdf_tree(urdf_path: str) -> tuple[dict[str, str], dict[str, str]]:
-    """``(parent link of each child link, child link of each joint)`` from the URDF."""
-    root = ElementTree.parse(urdf_path).getroot()
-    parent_of: dict[str, str] = {}
-    child_of_joint: dict[str, str] = {}
-    for joint in root.iter("joint"):
-        parent = joint.find("parent")
-        child = joint.find("child")
-        if parent is None or child is None:
-            continue
-        parent_link, child_link = parent.get("link"), child.get("link")
-        if parent_link is None or child_link is None:
-            continue
-        parent_of[child_link] = parent_link
-        child_of_joint[joint.get("name", "")] = child_link
-    return parent_of, child_of_joint
-
-
-def _ee_link(
-    model: pin.Model,
-    ee_frame: str,
-    links_with_geometry: set[str],
-    parent_of: dict[str, str],
-    child_of_joint: dict[str, str],
-) -> str | None:
-    """The link that carries the EE frame, moved up to the first one with geometry."""
-    link: str | None
-    if ee_frame in parent_of or ee_frame in parent_of.values():
-        link = ee_frame
-    elif ee_frame in child_of_joint:
-        link = child_of_joint[ee_frame]
-    else:  # an operational frame: follow frame parents (guarded against cycles)
-        frame_id = model.getFrameId(ee_frame)
-        seen: set[int] = set()
-        while model.frames[frame_id].type != pin.FrameType.BODY and frame_id not in seen:
-            seen.add(frame_id)
-            frame_id = int(model.frames[frame_id].parentFrame)
-        link = model.frames[frame_id].name
-    while link is not None and link not in links_with_geometry:
-        link = parent_of.get(link)
-    return link
-
-
-def _is_below(link: str, ancestor: str | None, parent_of: dict[str, str]) -> bool:
-    current: str | None = link
-    while current is not None:
-        if current == ancestor:
-            return True
-        current = parent_of.get(current)
-    return False
-
-
-def _check_links(field: str, links, valid: list[str], default: list[str]) -> tuple[str, ...]:
-    if links is None:
-        return tuple(default)
-    if isinstance(links, str):
-        links = [links]
-    for link in links:
-        if link not in valid:
-            raise InvalidInput(field, link, f"link names of the model: {valid}")
-    return tuple(links)
-
-
-__all__ = ["Clearance", "CriticalPoint", "KinematicState", "Pose", "RobotModel"]
+__all__ = ["CriticalPoint", "KinematicState", "PortionClearance", "Pose", "RobotModel"]

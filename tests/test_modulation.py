@@ -1,23 +1,26 @@
-"""DS modulation around moving obstacles (paper Eq 3, 7-11; rwoa.modulation, rwoa._kernels)."""
+"""DS modulation around moving obstacles (paper Eq 3, 7-11; rwoa.modulation)."""
 
 import subprocess
 import sys
+import warnings
+from fractions import Fraction
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from rwoa._layout import ROW_SIZE
 from rwoa.errors import InvalidInput
 from rwoa.modulation import (
     DEFAULT_ESCAPE_SPEED,
     PackedObstacles,
-    _reference_velocities,
     combined_modulation_matrix,
     modulated_velocity,
     modulated_velocity_batch,
     modulation_matrix,
     modulation_terms,
+    obstacle_rows,
     obstacle_weights,
     pack_obstacles,
     velocity_shift,
@@ -393,19 +396,6 @@ def test_batch_equals_single_point():
         np.testing.assert_allclose(single[:30], terms, rtol=1e-9, atol=1e-12)
 
 
-def test_reference_in_chunks(monkeypatch):
-    import rwoa.modulation as modulation
-
-    rng = np.random.default_rng(8)
-    packed = pack_obstacles([random_obstacle(rng, moving=True) for _ in range(3)])
-    x = rng.uniform(-3, 3, (50, 3))
-    whole = _reference_velocities(x, -x, packed, DEFAULT_ESCAPE_SPEED)
-    monkeypatch.setattr(modulation, "_CHUNK_ELEMENTS", 21)  # 7 points a chunk
-    chunked = _reference_velocities(x, -x, packed, DEFAULT_ESCAPE_SPEED)
-    np.testing.assert_allclose(chunked, whole, rtol=1e-13)
-    np.testing.assert_allclose(modulated_velocity_batch(x, -x, packed), whole, rtol=1e-12)
-
-
 def test_no_obstacles_returns_the_ds_velocity():
     f = np.array([0.1, 0.2, 0.3])
     np.testing.assert_array_equal(modulated_velocity([1.0, 2.0, 3.0], f, []), f)
@@ -423,31 +413,22 @@ def test_pack_obstacles():
     packed = pack_obstacles(obstacles)
     assert isinstance(packed, PackedObstacles)
     assert pack_obstacles(packed) is packed
-    np.testing.assert_array_equal(packed.centers[1], obstacles[1].center)
-    np.testing.assert_array_equal(packed.scaled_axes[2], obstacles[2].scaled_axes())
-    np.testing.assert_array_equal(packed.rotations[0], obstacles[0].rotation)
-    assert packed.any_moving
-    assert not pack_obstacles([UNIT_SPHERE]).any_moving
+    np.testing.assert_array_equal(packed.rows, [o.kernel_row for o in obstacles])
+    assert not packed.rows.flags.writeable
+    assert obstacle_rows(packed) is packed.rows
+    np.testing.assert_array_equal(obstacle_rows(obstacles), packed.rows)
+    np.testing.assert_array_equal(obstacle_rows(iter(obstacles)), packed.rows)
+    assert obstacle_rows([]).shape == (0, ROW_SIZE)
+    assert pack_obstacles([]).rows.shape == (0, ROW_SIZE)
     x = rng.normal(size=3)
-    np.testing.assert_allclose(
+    np.testing.assert_array_equal(
         modulated_velocity(x, -x, packed), modulated_velocity(x, -x, obstacles)
     )
-    # the derived arrays agree with the obstacles
-    for k, obstacle in enumerate(obstacles):
-        unit_offset = (x - packed.centers[k]) @ packed.to_unit[k]
-        np.testing.assert_allclose(
-            unit_offset, obstacle.to_local(x) / obstacle.scaled_axes(), atol=1e-12
-        )
-        raised = unit_offset ** (2 * obstacle.powers - 1)
-        np.testing.assert_allclose(packed.gradient[k] @ raised, obstacle.normal(x), rtol=1e-12)
-        v, w, w_cross_c = np.split(packed.twists[k], 3)
-        np.testing.assert_allclose(
-            v + np.cross(w, x) - w_cross_c, obstacle.point_velocity(x), atol=1e-12
-        )
-    assert pack_obstacles([UNIT_SPHERE]).twists is None
     for bad in (UNIT_SPHERE, [UNIT_SPHERE, "sphere"], 3):
         with pytest.raises(InvalidInput, match="obstacles"):
             pack_obstacles(bad)
+        with pytest.raises(InvalidInput, match="obstacles"):
+            obstacle_rows(bad)
 
 
 def test_bad_inputs_are_rejected():
@@ -473,7 +454,92 @@ def test_bad_inputs_are_rejected():
         modulated_velocity_batch(np.full((2, 3), np.nan), np.ones((2, 3)), obstacles)
 
 
-# --- the compiled kernels against the vectorized reference --------------------------------------
+# --- the kernels against Eq 3-11 written out literally ------------------------------------------
+
+GAMMA_MAX = 1e250  # Gamma is clamped here far away (module docstring)
+
+
+def exact_gamma_and_normal(obstacle, x):
+    """Eq 5-6 with margin at x, in exact rational arithmetic from u = x~ / (eta a), so
+    that nothing under- or overflows: Gamma (clamped to GAMMA_MAX) and the unit normal
+    (at the exact center: the shortest margin-scaled axis, the first on ties)."""
+    scaled = obstacle.scaled_axes()
+    u = [Fraction(float(value)) for value in obstacle.to_local(x) / scaled]
+    powers = [int(p) for p in obstacle.powers]
+    gamma = sum(u_i ** (2 * p_i) for u_i, p_i in zip(u, powers, strict=True))
+    gradient = [  # d Gamma / d x~_i = 2 p_i u_i^(2 p_i - 1) / (eta_i a_i)
+        Fraction(2 * p_i) / Fraction(float(a_i)) * u_i ** (2 * p_i - 1)
+        for u_i, p_i, a_i in zip(u, powers, scaled, strict=True)
+    ]
+    largest = max(abs(g) for g in gradient)
+    if largest == 0:
+        local = np.eye(3)[np.argmin(scaled)]
+    else:
+        local = np.array([float(g / largest) for g in gradient])
+    normal = obstacle.rotation @ local
+    return float(min(gamma, Fraction(GAMMA_MAX))), normal / np.linalg.norm(normal)
+
+
+def literal_weights(gammas):
+    """Eq 9; on or inside a margin the deepest obstacle (the first on ties) gets 1."""
+    n = len(gammas)
+    if n == 1:
+        return [1.0]
+    if min(gammas) <= 1.0:
+        return [1.0 if k == int(np.argmin(gammas)) else 0.0 for k in range(n)]
+    g = [gamma - 1.0 for gamma in gammas]
+    return [float(np.prod([g[i] / (g[k] + g[i]) for i in range(n) if i != k])) for k in range(n)]
+
+
+def literal_velocity(x, f, obstacles, escape_speed, seen):
+    """Eq 3-11 literally, one obstacle at a time, as design.md section 3 reads them:
+    ``M_k = lambda_t I + (lambda_r - lambda_t) n n^T`` with omega on every eigenvalue
+    ([14]), the tail effect on the velocity relative to the shift, Eq 11 with the
+    material-point velocity, and the rules inside a margin (rwoa.modulation). Counts the
+    branches it takes in ``seen``."""
+    if not obstacles:
+        return f.copy()
+    geometry = [exact_gamma_and_normal(o, x) for o in obstacles]
+    gammas = [gamma for gamma, _ in geometry]
+    normals = [normal for _, normal in geometry]
+    weights = literal_weights(gammas)
+    shift = np.zeros(3)  # Eq 11
+    for o, gamma, weight in zip(obstacles, gammas, weights, strict=True):
+        if weight > 0.0 and o.is_moving:
+            factor = np.exp(-(max(gamma, 1.0) - 1.0) / o.smoothing) * weight
+            point_velocity = o.linear_velocity + np.cross(o.angular_velocity, x - o.center)
+            shift = shift + factor * point_velocity
+    relative = f - shift  # the velocity being modulated
+    matrix = np.eye(3)  # Eq 10: M_1 M_2 ... M_N
+    for o, gamma, weight, normal in zip(obstacles, gammas, weights, normals, strict=True):
+        a = weight / np.float64(max(gamma, 1.0)) ** (1.0 / o.reactivity)  # Eq 8 as in [14]
+        approaching = normal @ relative < 0.0
+        radial = 1.0 - a if approaching else 1.0  # tail effect
+        tangential = 1.0 + a
+        matrix = matrix @ (
+            tangential * np.eye(3) + (radial - tangential) * np.outer(normal, normal)
+        )
+        seen["approaching" if approaching else "tail"] += weight > 0.0
+    velocity = matrix @ relative + shift
+    deepest = int(np.argmin(gammas))
+    if gammas[deepest] <= 1.0:  # the escape velocity
+        depth = 1.0 - gammas[deepest] ** (1.0 / obstacles[deepest].reactivity)
+        speed = max(np.linalg.norm(relative), escape_speed)
+        velocity = velocity + depth * speed * normals[deepest]
+        seen["inside"] += 1
+        seen["at a center"] += gammas[deepest] == 0.0
+    seen["moving"] += bool(np.any(shift))
+    seen["several"] += len(obstacles) > 1 and gammas[deepest] > 1.0
+    seen["clamped"] += max(gammas) == GAMMA_MAX
+    return velocity
+
+
+def log_scale_normal(obstacle, x):
+    """Whether the kernels recompute the normal at x in log scale (its gradient under-
+    or overflows)."""
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        length = np.linalg.norm(obstacle.normal(x))
+    return not 1e-150 < length < 1e150
 
 
 def surface_by_bisection(obstacle, direction):
@@ -518,14 +584,26 @@ def random_velocities(rng, count):
 
 def velocity_scale(x, f, obstacles, escape_speed):
     """What rounding errors of Eq 3 at points (P, 3) are relative to: |f|, each obstacle's
-    weighted point velocity in Eq 11 and the escape speed floor. (P,)"""
+    weighted terms in Eq 11 and the escape speed floor. (P,)
+
+    The kernels sum Eq 11 as ``F v + (F w) x x - F (w x c)`` (nine sums for any N), whose
+    rounding is relative to ``|v| + |w| (|x| + |c|)``, not to the point velocity
+    ``|v + w x (x - c)|`` (which is small near the center of a spinning obstacle)."""
     with np.errstate(over="ignore", invalid="ignore"):
         gammas = np.stack([o.gamma(x) for o in obstacles], axis=-1)  # (P, N)
         gammas = np.nan_to_num(gammas, nan=np.inf)
         weights = obstacle_weights(np.minimum(gammas, 1e250))
         smoothing = np.array([o.smoothing for o in obstacles])
         factors = weights * np.exp(-(np.maximum(gammas, 1.0) - 1.0) / smoothing)
-        speeds = np.stack([np.linalg.norm(o.point_velocity(x), axis=-1) for o in obstacles], -1)
+        speeds = np.stack(
+            [
+                np.linalg.norm(o.linear_velocity)
+                + np.linalg.norm(o.angular_velocity)
+                * (np.linalg.norm(x, axis=-1) + np.linalg.norm(o.center))
+                for o in obstacles
+            ],
+            axis=-1,
+        )
         terms = np.where(factors > 0, factors * speeds, 0.0).sum(axis=-1)
     return np.linalg.norm(f, axis=-1) + terms + escape_speed
 
@@ -556,33 +634,47 @@ def random_obstacle_set(rng):
     return obstacles
 
 
-@pytest.mark.filterwarnings("error")
-def test_kernels_equal_the_reference():
+def test_kernels_equal_eq3_to_11_written_out():
     rng = np.random.default_rng(20)
-    cases = 0
+    seen = dict.fromkeys(
+        ["approaching", "tail", "inside", "at a center", "moving", "several", "clamped"], 0
+    )
+    log_scale = cases = 0
     worst = 0.0
-    for _ in range(200):
+    for _ in range(120):
         obstacles = random_obstacle_set(rng)
         packed = pack_obstacles(obstacles)
         x = random_points(rng, obstacles)
         f = random_velocities(rng, len(x))
         escape_speed = DEFAULT_ESCAPE_SPEED if rng.random() < 0.7 else rng.choice([0.0, 0.5])
-        reference = _reference_velocities(x, f, packed, escape_speed)
-        batch = modulated_velocity_batch(x, f, packed, escape_speed=escape_speed)
-        single = np.array(
-            [
-                modulated_velocity(p, v, obstacles, escape_speed=escape_speed)
-                for p, v in zip(x, f, strict=True)
-            ]
-        )
+        with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+            literal = np.array(
+                [
+                    literal_velocity(p, v, obstacles, escape_speed, seen)
+                    for p, v in zip(x, f, strict=True)
+                ]
+            )
+            log_scale += sum(log_scale_normal(o, p) for o in obstacles[:4] for p in x)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # the kernels never warn
+            batch = modulated_velocity_batch(x, f, packed, escape_speed=escape_speed)
+            single = np.array(
+                [
+                    modulated_velocity(p, v, obstacles, escape_speed=escape_speed)
+                    for p, v in zip(x, f, strict=True)
+                ]
+            )
         np.testing.assert_array_equal(batch, single)  # the same compiled code
         assert np.all(np.isfinite(single))
-        error = np.abs(single - reference).max(axis=1)
+        error = np.abs(single - literal).max(axis=1)
         ratio = error / np.maximum(velocity_scale(x, f, obstacles, escape_speed), 1e-300)
         worst = max(worst, ratio.max())
         cases += len(x)
-    assert cases > 5000
+    assert cases > 3000
     assert worst <= 1e-12, worst
+    # every rule was exercised
+    assert log_scale > 100
+    assert min(seen.values()) > 50, seen
 
 
 def test_kernel_inputs_of_every_form_agree():
@@ -606,9 +698,10 @@ def test_importing_compiles_nothing():
     code = (
         "import sys, rwoa\n"
         "assert 'numba' not in sys.modules\n"
-        "from rwoa import _kernels, modulation\n"
+        "from rwoa.modulation import _kernels\n"
         "assert not _kernels.modulate_point.signatures\n"
         "assert not _kernels.modulate_points.signatures\n"
+        "assert not _kernels.terms.signatures\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
 

@@ -32,6 +32,7 @@ from typing import NamedTuple
 
 import coal
 import numpy as np
+import numpy.typing as npt
 import pinocchio as pin
 from scipy.spatial import ConvexHull
 
@@ -253,7 +254,9 @@ class ObstacleShape(NamedTuple):
     hull: Hull | None  # the Convex's vertices and edge graph (None for an ellipsoid)
 
 
-def obstacle_shape(axes: np.ndarray, powers: np.ndarray, mesh_tolerance: float) -> ObstacleShape:
+def obstacle_shape(
+    axes: npt.ArrayLike, powers: npt.ArrayLike, mesh_tolerance: float
+) -> ObstacleShape:
     """The coal shape of the superquadric with true semi-axes ``axes`` [m] (3,) and
     powers ``powers`` (3,) (Eq 5), meshed within ``mesh_tolerance`` [m] where p > 1.
 

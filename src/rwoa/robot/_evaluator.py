@@ -33,6 +33,12 @@ if TYPE_CHECKING:
 _REVOLUTE = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
 _PRISMATIC = {"JointModelPX": 0, "JointModelPY": 1, "JointModelPZ": 2}
 _MAX_MESH_SETS = 64  # joined obstacle-mesh buffers kept before starting afresh
+# The states and points below are built with tuple.__new__, which skips the NamedTuple's
+# Python-level __new__ (about 0.3 us a tuple; the same tuple). Measured on the Panda scene
+# of benchmarks/bench_robot.py (10 obstacles), interleaved A/B runs of 3000 calls: median
+# 19.6 against 20.6 us per evaluate (4 %), 77.3 against 82.6 us per evaluate(pairs=True)
+# with its 21 near pairs (6 %).
+_new_tuple = tuple.__new__
 
 
 def _join(hulls: list[Hull]) -> tuple[np.ndarray, np.ndarray, list[int]]:
@@ -316,25 +322,31 @@ class CompiledEvaluator:
             shape_index = int(out.item(shape))
             if shape_index >= 0:
                 link, name = self._names[shape_index]
-                found[portion] = CriticalPoint(
-                    out.item(distance),
-                    out[robot],
-                    out[obstacle],
-                    out[normal],
-                    link,
-                    name,
-                    int(out.item(index)),
-                    out[jacobian],
+                found[portion] = _new_tuple(
+                    CriticalPoint,
+                    (
+                        out.item(distance),
+                        out[robot],
+                        out[obstacle],
+                        out[normal],
+                        link,
+                        name,
+                        int(out.item(index)),
+                        out[jacobian],
+                    ),
                 )
-        return KinematicState(
-            out[L.OUT_EE_POSITION, :3],
-            # a C-contiguous copy, as every other array here (compiled consumers then see
-            # one memory layout)
-            out[L.OUT_EE_ROTATION : L.OUT_EE_ROTATION + 3, :3].copy(),
-            out[L.OUT_EE_JACOBIAN : L.OUT_EE_JACOBIAN + 6],
-            found[L.BODY_PORTION],
-            found[L.EE_PORTION],
-            None,
+        return _new_tuple(
+            KinematicState,
+            (
+                out[L.OUT_EE_POSITION, :3],
+                # a C-contiguous copy, as every other array here (compiled consumers then
+                # see one memory layout)
+                out[L.OUT_EE_ROTATION : L.OUT_EE_ROTATION + 3, :3].copy(),
+                out[L.OUT_EE_JACOBIAN : L.OUT_EE_JACOBIAN + 6],
+                found[L.BODY_PORTION],
+                found[L.EE_PORTION],
+                None,
+            ),
         )
 
     def _pairs(self, near: np.ndarray) -> tuple[CriticalPoint, ...]:
@@ -345,15 +357,18 @@ class CompiledEvaluator:
         for row in near:
             link, name = self._names[int(row[scalars + L.SHAPE])]
             found.append(
-                CriticalPoint(
-                    float(row[scalars + L.DISTANCE]),
-                    row[robot : robot + 3],
-                    row[obstacle : obstacle + 3],
-                    row[normal : normal + 3],
-                    link,
-                    name,
-                    int(row[scalars + L.OBSTACLE]),
-                    row[L.PAIR_COLUMNS :].reshape(3, n),
+                _new_tuple(
+                    CriticalPoint,
+                    (
+                        float(row[scalars + L.DISTANCE]),
+                        row[robot : robot + 3],
+                        row[obstacle : obstacle + 3],
+                        row[normal : normal + 3],
+                        link,
+                        name,
+                        int(row[scalars + L.OBSTACLE]),
+                        row[L.PAIR_COLUMNS :].reshape(3, n),
+                    ),
                 )
             )
         return tuple(found)

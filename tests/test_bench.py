@@ -7,6 +7,8 @@ import math
 import operator
 import sys
 import tomllib
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -24,7 +26,8 @@ from rwoa.bench.panda_geometry import BODY_POINTS
 from rwoa.bench.results import comparable, read_results_csv, result_columns
 from rwoa.bench.suite import DEFAULT_METHODS, run_suite
 from rwoa.errors import InvalidInput, RwoaError
-from rwoa.robot import load_robot
+from rwoa.methods import method_names
+from rwoa.robot import RobotModel, load_robot
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +36,7 @@ def panda():
 
 
 @pytest.fixture(scope="module")
-def quick_suite(tmp_path_factory):
+def quick_suite(tmp_path_factory: pytest.TempPathFactory):
     """The CI suite: 10 quick scenarios, all five methods, 2 local worker processes."""
     out = tmp_path_factory.mktemp("suite")
     report = run_suite(
@@ -54,7 +57,8 @@ def test_scenario_rng_is_per_scenario():
     np.testing.assert_array_equal(a, np.random.default_rng(spawned).random(4))
 
 
-def test_same_seed_same_scenarios_in_any_order(panda):
+@pytest.mark.slow
+def test_same_seed_same_scenarios_in_any_order(panda: RobotModel):
     first = [s.to_dict() for s in generate_scenarios(4, 3, robot=panda)]
     again = [s.to_dict() for s in generate_scenarios(4, 3, robot=panda)]
     assert json.dumps(first) == json.dumps(again)
@@ -64,7 +68,7 @@ def test_same_seed_same_scenarios_in_any_order(panda):
     assert other_seed["table"] != first[2]["table"]
 
 
-def test_toml_round_trip(panda, tmp_path):
+def test_toml_round_trip(panda: RobotModel, tmp_path: Path):
     scenario = generate_scenario(panda, 0, 1)
     text = scenario.to_toml()
     assert tomllib.loads(text) == scenario.table  # floats written exactly
@@ -82,7 +86,8 @@ def test_toml_round_trip(panda, tmp_path):
         np.testing.assert_array_equal(a.shape.margin, b.shape.margin)
 
 
-def test_generated_scenarios_meet_the_contract(panda):
+@pytest.mark.slow
+def test_generated_scenarios_meet_the_contract(panda: RobotModel):
     """200 scenarios: ranges, categories, and nothing inside the robot at t = 0."""
     config = SuiteConfig()
     scenarios = generate_scenarios(200, 0, config, backend=LocalBackend(workers=2))
@@ -134,7 +139,7 @@ def test_generated_scenarios_meet_the_contract(panda):
         assert np.min(np.minimum(measured.ee, measured.body)) > config.spawn_clearance_m
 
 
-def test_obstacles_never_touch_the_base(panda):
+def test_obstacles_never_touch_the_base(panda: RobotModel):
     """Links 0-1 cannot dodge: no obstacle comes near link 1 during the episode (link 0
     is not in the distance model; the capsule test above covers its shape)."""
     for scenario in generate_scenarios(6, 2, robot=panda):
@@ -162,14 +167,15 @@ def test_local_backend_keeps_task_order_and_raises():
     assert isinstance(make_backend("ray", 2), RayBackend)
 
 
-def test_missing_ray_says_how_to_install(monkeypatch):
+def test_missing_ray_says_how_to_install(monkeypatch: pytest.MonkeyPatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
     with pytest.raises(RwoaError, match="pip install"):
         import_ray()
 
 
 # --- the suite ----------------------------------------------------------------------------
-def test_quick_suite_writes_results_and_report(quick_suite):
+@pytest.mark.slow
+def test_quick_suite_writes_results_and_report(quick_suite: tuple[Path, dict[str, Any]]):
     out, report = quick_suite
     rows = read_results_csv(out / "results.csv")
     assert len(rows) == 10 * len(DEFAULT_METHODS)
@@ -211,7 +217,10 @@ def test_quick_suite_writes_results_and_report(quick_suite):
     assert saved["summary"] == report["summary"] and "rows" not in saved
 
 
-def test_ray_backend_gives_the_local_results(quick_suite, tmp_path):
+@pytest.mark.slow
+def test_ray_backend_gives_the_local_results(
+    quick_suite: tuple[Path, dict[str, Any]], tmp_path: Path
+):
     ray = pytest.importorskip("ray")
     _, local = quick_suite
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
@@ -229,6 +238,7 @@ def test_ray_backend_gives_the_local_results(quick_suite, tmp_path):
 
 
 def test_suite_rejects_bad_arguments():
+    assert DEFAULT_METHODS == method_names()  # the one registry
     with pytest.raises(InvalidInput):
         run_suite(0)
     with pytest.raises(InvalidInput):
@@ -239,7 +249,8 @@ def test_suite_rejects_bad_arguments():
         run_suite(1, config=SuiteConfig(), quick=True)
 
 
-def test_cli_bench_suite(tmp_path, capsys):
+@pytest.mark.slow
+def test_cli_bench_suite(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
     from rwoa.cli import main
 
     out = tmp_path / "cli"

@@ -3,11 +3,12 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from rwoa.cli import learn_ds_command, main
+from rwoa.cli import build_parser, learn_ds_command, main
 from rwoa.ds.base import CallableDS
 from rwoa.ds.demos import rollout
 from rwoa.ds.seds import load_seds
@@ -63,7 +64,7 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
         ["learn-ds"],
     ],
 )
-def test_every_subcommand_has_help(args, capsys):
+def test_every_subcommand_has_help(args: list[str], capsys: pytest.CaptureFixture[str]):
     with pytest.raises(SystemExit) as exit_info:
         main([*args, "--help"])
     assert exit_info.value.code == 0
@@ -71,7 +72,7 @@ def test_every_subcommand_has_help(args, capsys):
     assert "usage: rwoa" in out and len(out.splitlines()) > 3
 
 
-def test_robots_and_scenarios_listings(capsys):
+def test_robots_and_scenarios_listings(capsys: pytest.CaptureFixture[str]):
     assert main(["robots"]) == 0
     out = capsys.readouterr().out
     assert "panda" in out and "talos_left_arm" in out
@@ -88,7 +89,10 @@ def test_robots_and_scenarios_listings(capsys):
         assert name in out
 
 
-def test_run_writes_metrics_trajectory_and_plots(tmp_path, capsys):
+@pytest.mark.slow
+def test_run_writes_metrics_trajectory_and_plots(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+):
     scenario = tmp_path / "short.toml"
     scenario.write_text(SHORT_SCENARIO)
     out = tmp_path / "out"
@@ -115,7 +119,8 @@ def test_run_writes_metrics_trajectory_and_plots(tmp_path, capsys):
     assert "rwoa" in capsys.readouterr().out
 
 
-def test_user_mistakes_are_one_line_errors(tmp_path):
+@pytest.mark.slow
+def test_user_mistakes_are_one_line_errors(tmp_path: Path):
     result = run_cli("run", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "o"))
     assert result.returncode == 2
     assert result.stderr.strip().startswith("rwoa: error:")
@@ -131,14 +136,13 @@ def test_user_mistakes_are_one_line_errors(tmp_path):
     assert result.returncode == 2 and "teleport" in result.stderr
 
 
-def test_method_choices_come_from_the_registry(capsys):
+def test_method_choices_come_from_the_registry(capsys: pytest.CaptureFixture[str]):
     with pytest.raises(SystemExit):
         main(["run", "--help"])
     out = capsys.readouterr().out
     assert "{" + ",".join(method_names()) + "}" in out
-    with pytest.raises(SystemExit):
-        main(["bench", "suite", "--help"])
-    assert ",".join(method_names()) in capsys.readouterr().out.replace("\n", "").replace(" ", "")
+    args = build_parser().parse_args(["bench", "suite", "--out", "x"])
+    assert args.methods == ",".join(method_names())
     with pytest.raises(SystemExit):
         main(["paper", "--help"])
     assert f"Run {', '.join(PAPER_METHODS[:-1])} and {PAPER_METHODS[-1]}" in (
@@ -165,7 +169,11 @@ def demos_2d() -> tuple[list[np.ndarray], list[np.ndarray]]:
 
 
 @pytest.mark.slow
-def test_learn_ds_command_writes_model_and_plot(tmp_path, demos_2d, capsys):
+def test_learn_ds_command_writes_model_and_plot(
+    tmp_path: Path,
+    demos_2d: tuple[list[np.ndarray], list[np.ndarray]],
+    capsys: pytest.CaptureFixture[str],
+):
     trajectories, _ = demos_2d
     demos = tmp_path / "demos.npz"
     np.savez(demos, **{f"traj_{i}": t for i, t in enumerate(trajectories)})

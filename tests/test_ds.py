@@ -1,5 +1,7 @@
 """The DS protocol, LinearDS and CallableDS (paper Eq 1-2; rwoa.ds.base)."""
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -55,19 +57,19 @@ def test_linear_ds_converges_when_integrated():
         "fast",
     ],
 )
-def test_bad_gains_are_rejected(gain):
+def test_bad_gains_are_rejected(gain: Any):
     with pytest.raises(InvalidInput, match="gain"):
         LinearDS(attractor=np.zeros(3), gain=gain)
 
 
 @pytest.mark.parametrize("attractor", [[], 1.0, [[0.0, 0.0]], [np.nan, 0.0, 0.0]])
-def test_bad_attractors_are_rejected(attractor):
+def test_bad_attractors_are_rejected(attractor: Any):
     with pytest.raises(InvalidInput, match="attractor"):
         LinearDS(attractor=attractor)
 
 
 @pytest.mark.parametrize("shape", [(3,), (5, 3), (2, 4, 3)])
-def test_linear_ds_batch_shapes(shape):
+def test_linear_ds_batch_shapes(shape: tuple[int, ...]):
     rng = np.random.default_rng(1)
     ds = LinearDS(attractor=rng.normal(size=3), gain=np.diag([1.0, 2.0, 0.5]))
     x = rng.normal(size=shape)
@@ -94,7 +96,7 @@ def test_callable_ds_wraps_a_vectorized_function():
 def test_callable_ds_point_by_point():
     calls = []
 
-    def single(p):
+    def single(p: np.ndarray):
         assert p.shape == (3,)
         calls.append(p)
         return np.array([p[1], -p[0], 0.0])

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rwoa.robot import load_robot
+from rwoa.robot import RobotModel, load_robot
 from rwoa.robot.ik import track_positions
 
 
@@ -14,7 +14,7 @@ def panda():
     return load_robot("panda")
 
 
-def test_tracks_a_line_at_constant_orientation(panda):
+def test_tracks_a_line_at_constant_orientation(panda: RobotModel):
     q0 = np.asarray(panda.q_default, dtype=float)
     pose = panda.ee_pose(q0)
     positions = pose.position + np.linspace(0.0, 1.0, 51)[:, None] * np.array([0.0, 0.1, -0.05])
@@ -27,7 +27,7 @@ def test_tracks_a_line_at_constant_orientation(panda):
         np.testing.assert_allclose(panda.ee_pose(q).rotation, pose.rotation, atol=1e-3)
 
 
-def test_one_step_is_the_damped_least_squares_step(panda):
+def test_one_step_is_the_damped_least_squares_step(panda: RobotModel):
     q0 = np.asarray(panda.q_default, dtype=float)
     pose = panda.ee_pose(q0)
     target = pose.position + np.array([0.002, 0.0, 0.0])
@@ -41,7 +41,7 @@ def test_one_step_is_the_damped_least_squares_step(panda):
     np.testing.assert_allclose(tracked.q[1], q0 + dq * dt, atol=1e-12)
 
 
-def test_a_path_past_a_joint_limit_hits_it_and_stays_inside(panda):
+def test_a_path_past_a_joint_limit_hits_it_and_stays_inside(panda: RobotModel):
     q0 = np.asarray(panda.q_default, dtype=float).copy()
     q0[0] = float(panda.q_upper[0]) - 0.05  # joint 1 near its upper limit
     pose = panda.ee_pose(q0)

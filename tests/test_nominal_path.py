@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rwoa.bench.nominal_path import ds_path, nominal_path
-from rwoa.robot import load_robot
+from rwoa.robot import RobotModel, load_robot
 
 
 @pytest.fixture(scope="module")
@@ -21,7 +21,7 @@ def test_ds_path_closed_form():
     np.testing.assert_allclose(path, [[1.0, 0.0, 0.0], [math.exp(-1.0), 0.0, 0.0]])
 
 
-def test_nominal_path_tracks_the_straight_line(panda):
+def test_nominal_path_tracks_the_straight_line(panda: RobotModel):
     q0 = np.asarray(panda.q_default, dtype=float)
     pose = panda.ee_pose(q0)
     target = pose.position + np.array([0.0, 0.25, -0.1])

@@ -16,7 +16,7 @@ from rwoa.bench.panda_geometry import (
     segment_distance,
 )
 from rwoa.obstacles import Obstacle
-from rwoa.robot import load_robot
+from rwoa.robot import RobotModel, load_robot
 from rwoa.rotations import quat_wxyz_to_matrix
 
 
@@ -25,7 +25,7 @@ def panda():
     return load_robot("panda")
 
 
-def test_robot_chain_bounds_all_geometry(panda):
+def test_robot_chain_bounds_all_geometry(panda: RobotModel):
     """The polyline bound used to skip exact distance checks holds (seeded draws)."""
     rng = np.random.default_rng(11)
     lower, upper = np.asarray(panda.q_lower), np.asarray(panda.q_upper)
@@ -59,7 +59,7 @@ def test_base_gap_is_a_lower_bound():
         assert gap <= exact + 1e-9
 
 
-def test_base_capsules_contain_links_0_and_1(panda):
+def test_base_capsules_contain_links_0_and_1(panda: RobotModel):
     rng = np.random.default_rng(2)
     for _ in range(200):  # a point outside the capsules is outside links 0-1
         point = rng.uniform([-0.4, -0.4, -0.2], [0.4, 0.4, 0.6])
@@ -72,7 +72,7 @@ def test_base_capsules_contain_links_0_and_1(panda):
         assert min(p.distance for p in pairs if p.link == "panda_link1") > -1e-3
 
 
-def test_body_points_are_on_their_links(panda):
+def test_body_points_are_on_their_links(panda: RobotModel):
     q = np.asarray(panda.q_default, dtype=float)
     for name, (frame, offset) in BODY_POINTS.items():
         pose = panda.frame_pose(q, frame)

@@ -2,6 +2,7 @@
 (design.md §3)."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,7 +17,7 @@ EXPECTED = {"none": True, "ds": True, "rwoa": True}
 
 @pytest.mark.slow
 @pytest.mark.parametrize("simulator", ["kinematic", "mujoco"])
-def test_paper_outcome_panda(simulator, tmp_path):
+def test_paper_outcome_panda(simulator: str, tmp_path: Path):
     summary = run_paper(tmp_path, "paper", simulator, progress=False)
     methods = summary["methods"]
     # none: EE and body collide; ds: EE clear, body collides; rwoa: clear and reached.

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from rwoa.bench.results import (
     TIMING_COLUMNS,
     comparable,
@@ -31,7 +33,7 @@ def test_flatten_and_columns():
     assert set(TIMING_COLUMNS) <= set(columns)
 
 
-def test_results_csv_round_trip(tmp_path):
+def test_results_csv_round_trip(tmp_path: Path):
     row = dict.fromkeys(result_columns())
     row.update(
         scenario_id="s0003",

@@ -5,13 +5,21 @@ import copy
 import re
 import tomllib
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
 from rwoa.errors import InvalidInput
-from rwoa.obstacles import ConstantAngularVelocity, ConstantVelocity, MovingObstacle, Static
-from rwoa.robot import load_robot
+from rwoa.obstacles import (
+    ConstantAngularVelocity,
+    ConstantVelocity,
+    MovingObstacle,
+    Obstacle,
+    Static,
+)
+from rwoa.robot import RobotModel, load_robot
 from rwoa.sim import EpisodeSetup, list_scenarios, load_scenario, scenario_path
 from rwoa.sim.scenario import check_scenario, parse_scenario, toml_text
 
@@ -52,7 +60,7 @@ def panda():
     return load_robot("panda")
 
 
-def variant(path: str, value):
+def variant(path: str, value: Any):
     """BASE with the value at a dotted/indexed key path replaced (``None`` deletes it)."""
     data = copy.deepcopy(BASE)
     keys = path.replace("]", "").replace("[", ".").split(".")
@@ -66,7 +74,7 @@ def variant(path: str, value):
     return data
 
 
-def test_base_scenario_parses(panda):
+def test_base_scenario_parses(panda: RobotModel):
     scenario = parse_scenario(BASE)
     assert scenario.name == "unit" and scenario.robot_name == "panda"
     assert scenario.physics_rate_hz == 1000.0 and scenario.simulator == "mujoco"
@@ -119,7 +127,7 @@ def test_base_scenario_parses(panda):
         ("robot.name", None, "robot.name", "robot name"),
     ],
 )
-def test_validation_errors_name_the_key(path, value, key, problem):
+def test_validation_errors_name_the_key(path: str, value: Any, key: str, problem: str):
     with pytest.raises(InvalidInput) as info:
         parse_scenario(variant(path, value))
     assert info.value.field == key
@@ -164,7 +172,7 @@ def test_motion_types_parse_with_their_parameters():
         parse_scenario(variant("obstacles[1].motion", dict(motions["sinusoid"], frequency=0.0)))
 
 
-def test_robot_dependent_checks(panda):
+def test_robot_dependent_checks(panda: RobotModel):
     with pytest.raises(InvalidInput, match=r"^q0:"):
         check_scenario(parse_scenario(variant("q0", Q_READY[:6])), panda)
     with pytest.raises(InvalidInput, match=r"^q0\[3\]:"):
@@ -176,7 +184,7 @@ def test_robot_dependent_checks(panda):
     assert q0[3] == -1.5 and np.count_nonzero(q0) == 1
 
 
-def test_obstacle_starting_inside_the_robot_is_rejected(panda):
+def test_obstacle_starting_inside_the_robot_is_rejected(panda: RobotModel):
     inside = {"type": "static", "center": list(panda.ee_pose(np.array(Q_READY)).position)}
     with pytest.raises(InvalidInput) as info:
         check_scenario(parse_scenario(variant("obstacles[1].motion", inside)), panda)
@@ -200,7 +208,7 @@ def test_params_factory_errors_are_reported_under_controller():
         parse_scenario(variant("controller.unknown", 1.0), params_factory=Params)
 
 
-def test_files_seds_paths_and_toml_errors(tmp_path):
+def test_files_seds_paths_and_toml_errors(tmp_path: Path):
     model = tmp_path / "models" / "seds.npz"
     model.parent.mkdir()
     model.write_bytes(b"placeholder")
@@ -253,13 +261,13 @@ def test_paper_scenario_matches_section_vi():
     assert talos.robot_options == {"with_torso": True}
 
 
-def test_a_scenario_runs_as_an_episode_setup(panda):
+def test_a_scenario_runs_as_an_episode_setup(panda: RobotModel):
     from dataclasses import replace
 
     from rwoa.sim import run_episode
 
     class Hold:
-        def step(self, q, t, obstacles, dt):
+        def step(self, q: np.ndarray, t: float, obstacles: list[Obstacle], dt: float):
             assert len(obstacles) == 2
             return np.zeros_like(q)
 
@@ -270,7 +278,7 @@ def test_a_scenario_runs_as_an_episode_setup(panda):
     np.testing.assert_allclose(episode.physics.q, np.broadcast_to(episode.physics.q[0], (51, 7)))
 
 
-def test_toml_writer_reads_back_exactly(tmp_path):
+def test_toml_writer_reads_back_exactly(tmp_path: Path):
     assert toml_text({"a": 1.5, "b": {"c": [1, 2]}, "d": [{"e": "x"}]}) == (
         'a = 1.5\n\n[b]\nc = [1, 2]\n\n[[d]]\ne = "x"\n'
     )

@@ -1,6 +1,7 @@
 """One method on one scenario (rwoa.scenario_run)."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -16,7 +17,7 @@ def test_scenario_with_a_learned_seds_ds():
     assert not metrics["collision"] and metrics["reached"]
 
 
-def test_scenario_params_and_loading(tmp_path):
+def test_scenario_params_and_loading(tmp_path: Path):
     scenario = load("paper", check=False)
     params = scenario_params(scenario)
     assert params.influence_distance == 0.35  # the paper.toml [controller] table
@@ -25,7 +26,7 @@ def test_scenario_params_and_loading(tmp_path):
 
 
 @pytest.mark.slow
-def test_run_scenario_writes_its_files(tmp_path):
+def test_run_scenario_writes_its_files(tmp_path: Path):
     result = run_scenario("paper", "rwoa", "kinematic", out_dir=tmp_path, progress=False)
     written = json.loads((tmp_path / "metrics.json").read_text())
     assert written["method"] == "rwoa" and written == json.loads(json.dumps(result.metrics))

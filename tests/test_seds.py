@@ -3,6 +3,8 @@ demonstration tools (rwoa.ds.demos)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.stats import multivariate_normal
@@ -58,7 +60,7 @@ def demos_3d() -> tuple[list[np.ndarray], list[np.ndarray]]:
 
 
 @pytest.fixture(scope="module")
-def models_2d(demos_2d) -> dict[str, SEDS]:
+def models_2d(demos_2d: tuple[list[np.ndarray], list[np.ndarray]]) -> dict[str, SEDS]:
     trajectories, _ = demos_2d
     return {
         objective: fit_seds(trajectories, DT, 3, objective, **FIT)
@@ -67,7 +69,7 @@ def models_2d(demos_2d) -> dict[str, SEDS]:
 
 
 @pytest.fixture(scope="module")
-def model_3d(demos_3d) -> SEDS:
+def model_3d(demos_3d: tuple[list[np.ndarray], list[np.ndarray]]) -> SEDS:
     trajectories, _ = demos_3d
     return fit_seds(trajectories, DT, 3, "mse", **FIT)
 
@@ -86,7 +88,9 @@ BOUNDS_2D = {"likelihood": (0.35, 0.10), "mse": (0.08, 0.02)}
 
 
 @pytest.mark.parametrize("objective", ["likelihood", "mse"])
-def test_reproduces_curved_demonstrations(objective, models_2d, demos_2d):
+def test_reproduces_curved_demonstrations(
+    objective: str, models_2d: dict[str, SEDS], demos_2d: tuple[list[np.ndarray], list[np.ndarray]]
+):
     trajectories, velocities = demos_2d
     model = models_2d[objective]
     errors = reproduction_errors(model, trajectories, velocities, [DT] * len(trajectories))
@@ -97,7 +101,9 @@ def test_reproduces_curved_demonstrations(objective, models_2d, demos_2d):
     assert model.metadata["final_loss"] <= model.metadata["initial_loss"]
 
 
-def test_reproduces_3d_demonstrations(model_3d, demos_3d):
+def test_reproduces_3d_demonstrations(
+    model_3d: SEDS, demos_3d: tuple[list[np.ndarray], list[np.ndarray]]
+):
     trajectories, velocities = demos_3d
     errors = reproduction_errors(model_3d, trajectories, velocities, [DT] * len(trajectories))
     assert errors.dtw_distance < 0.02  # measured 0.0082
@@ -106,7 +112,9 @@ def test_reproduces_3d_demonstrations(model_3d, demos_3d):
 
 
 @pytest.mark.parametrize("objective", ["likelihood", "mse"])
-def test_every_component_satisfies_the_stability_conditions(objective, models_2d):
+def test_every_component_satisfies_the_stability_conditions(
+    objective: str, models_2d: dict[str, SEDS]
+):
     model = models_2d[objective]
     assert_stable(model)
     # b_k = -A_k x*: the joint means satisfy mu_dot_k = A_k (mu_k - x*)
@@ -121,7 +129,9 @@ def test_every_component_satisfies_the_stability_conditions(objective, models_2d
 
 
 @pytest.mark.parametrize("objective", ["likelihood", "mse"])
-def test_random_starts_converge_to_the_target(objective, models_2d, demos_2d):
+def test_random_starts_converge_to_the_target(
+    objective: str, models_2d: dict[str, SEDS], demos_2d: tuple[list[np.ndarray], list[np.ndarray]]
+):
     trajectories, _ = demos_2d
     model = models_2d[objective]
     starts = box_starts(trajectories, 100, margin=0.2, seed=1)
@@ -134,7 +144,7 @@ def test_random_starts_converge_to_the_target(objective, models_2d, demos_2d):
 # --- the regression itself -----------------------------------------------------------
 
 
-def test_call_matches_gmr_formula_by_hand(models_2d):
+def test_call_matches_gmr_formula_by_hand(models_2d: dict[str, SEDS]):
     model = models_2d["likelihood"]
     rng = np.random.default_rng(5)
     for x in rng.normal(size=(5, 2)) + TARGET_2D:
@@ -153,7 +163,7 @@ def test_call_matches_gmr_formula_by_hand(models_2d):
         np.testing.assert_allclose(model(x), expected, rtol=1e-9, atol=1e-12)
 
 
-def test_batched_call_equals_pointwise_call(models_2d, model_3d):
+def test_batched_call_equals_pointwise_call(models_2d: dict[str, SEDS], model_3d: SEDS):
     rng = np.random.default_rng(6)
     for model in (models_2d["mse"], model_3d):
         x = rng.normal(size=(4, 5, model.dimension))
@@ -164,7 +174,7 @@ def test_batched_call_equals_pointwise_call(models_2d, model_3d):
         assert isinstance(model, DynamicalSystem)
 
 
-def test_far_points_give_finite_stable_velocities(models_2d):
+def test_far_points_give_finite_stable_velocities(models_2d: dict[str, SEDS]):
     model = models_2d["likelihood"]
     for scale in (1e3, 1e8, 1e150, 1e200):
         x = model.attractor + scale * np.array([[1.0, 0.3], [-0.4, 1.0]])
@@ -176,7 +186,9 @@ def test_far_points_give_finite_stable_velocities(models_2d):
         assert np.all(np.sum((x - model.attractor) / scale * velocity / scale, axis=-1) < 0)
 
 
-def test_save_load_round_trip_gives_identical_outputs(models_2d, model_3d, tmp_path):
+def test_save_load_round_trip_gives_identical_outputs(
+    models_2d: dict[str, SEDS], model_3d: SEDS, tmp_path: Path
+):
     rng = np.random.default_rng(7)
     for model in (models_2d["likelihood"], model_3d):
         path = model.save(tmp_path / f"model_{model.dimension}")
@@ -194,14 +206,14 @@ def test_save_load_round_trip_gives_identical_outputs(models_2d, model_3d, tmp_p
             assert archive["means"].shape == (model.n_components, 2 * model.dimension)
 
 
-def test_load_rejects_a_file_that_is_not_a_model(tmp_path):
+def test_load_rejects_a_file_that_is_not_a_model(tmp_path: Path):
     path = tmp_path / "other.npz"
     np.savez(path, something=np.zeros(3))
     with pytest.raises(InvalidInput, match="missing"):
         SEDS.load(path)
 
 
-def test_unstable_matrices_are_rejected(models_2d):
+def test_unstable_matrices_are_rejected(models_2d: dict[str, SEDS]):
     model = models_2d["mse"]
     matrices = model.matrices.copy()
     matrices[0] = np.eye(2)
@@ -216,7 +228,7 @@ def test_unstable_matrices_are_rejected(models_2d):
         )
 
 
-def test_call_rejects_bad_points(models_2d):
+def test_call_rejects_bad_points(models_2d: dict[str, SEDS]):
     model = models_2d["mse"]
     with pytest.raises(InvalidInput, match=r"\(\.\.\., 2\)"):
         model(np.zeros(3))
@@ -238,7 +250,9 @@ def test_estimate_velocities_of_a_smooth_curve():
     np.testing.assert_allclose(estimate_velocities(trajectory[:3], 0.01)[1], expected[1], atol=1e-3)
 
 
-def test_load_csv_with_header_and_times(tmp_path, demos_2d):
+def test_load_csv_with_header_and_times(
+    tmp_path: Path, demos_2d: tuple[list[np.ndarray], list[np.ndarray]]
+):
     trajectories, _ = demos_2d
     lines = ["demo,t,x,y"]
     for i, trajectory in enumerate(trajectories[:2]):
@@ -253,7 +267,9 @@ def test_load_csv_with_header_and_times(tmp_path, demos_2d):
         np.testing.assert_array_equal(got, expected)
 
 
-def test_load_csv_without_header_3d_and_with_index_column(tmp_path, demos_3d):
+def test_load_csv_without_header_3d_and_with_index_column(
+    tmp_path: Path, demos_3d: tuple[list[np.ndarray], list[np.ndarray]]
+):
     trajectories, _ = demos_3d
     rows = [
         f"{i},{j}," + ",".join(repr(float(c)) for c in p)
@@ -272,7 +288,7 @@ def test_load_csv_without_header_3d_and_with_index_column(tmp_path, demos_3d):
     assert [t.shape for t in loaded] == [t.shape for t in trajectories]
 
 
-def test_load_csv_rejects_irregular_times(tmp_path):
+def test_load_csv_rejects_irregular_times(tmp_path: Path):
     path = tmp_path / "bad.csv"
     path.write_text("id,t,x,y\n0,0.0,1,1\n0,0.1,0.5,0.5\n0,0.5,0,0\n")
     with pytest.raises(InvalidInput, match="uniform sampling"):
@@ -284,7 +300,9 @@ def test_load_csv_rejects_irregular_times(tmp_path):
         load_demonstrations(tmp_path / "missing.txt")
 
 
-def test_load_npz_numbered_object_and_stacked(tmp_path, demos_2d):
+def test_load_npz_numbered_object_and_stacked(
+    tmp_path: Path, demos_2d: tuple[list[np.ndarray], list[np.ndarray]]
+):
     trajectories, _ = demos_2d
     numbered = tmp_path / "numbered.npz"
     np.savez(numbered, dt=DT, **{f"traj_{i}": t for i, t in enumerate(trajectories)})

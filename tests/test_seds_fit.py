@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -39,7 +41,7 @@ def _line(end: np.ndarray, n: int = 30) -> np.ndarray:
         ({"velocities": [np.zeros((30, 2))]}, "velocities", "one per trajectory"),
     ],
 )
-def test_fit_rejects_bad_input(kwargs, field, message):
+def test_fit_rejects_bad_input(kwargs: dict[str, Any], field: str, message: str):
     arguments = {
         "trajectories": [_line(np.zeros(2)), np.linspace([1.0, -0.5], [0.0, 0.0], 30)],
         "dt": 0.01,

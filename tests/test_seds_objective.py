@@ -24,7 +24,7 @@ def test_any_parameter_vector_gives_a_stable_model():
 
 @pytest.mark.parametrize("objective", ["likelihood", "mse"])
 @pytest.mark.parametrize("d", [2, 3])
-def test_objective_gradient_matches_finite_differences(objective, d):
+def test_objective_gradient_matches_finite_differences(objective: str, d: int):
     rng = np.random.default_rng(d)
     layout = ParameterLayout(3, d, objective == "likelihood", 1e-3, 1e-4)
     theta = 0.5 * rng.normal(size=layout.size)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -21,7 +23,7 @@ def twisted_field(z: np.ndarray) -> np.ndarray:
     )
 
 
-def test_projection_plot_for_3d(tmp_path):
+def test_projection_plot_for_3d(tmp_path: Path):
     model = CallableDS(twisted_field, np.zeros(3))
     starts = np.array([[2.0, 0.5, 1.0], [1.5, -1.0, 0.5], [2.0, 1.0, -1.0]])
     trajectories = list(rollout(model, starts, DT, 250))
@@ -33,7 +35,7 @@ def test_projection_plot_for_3d(tmp_path):
         plot_streamlines(model, [np.zeros((5, 2))], tmp_path / "bad.png")
 
 
-def test_plane_plot_for_2d(tmp_path):
+def test_plane_plot_for_2d(tmp_path: Path):
     model = LinearDS(attractor=np.array([0.3, -0.2]), gain=1.0)
     trajectories = list(rollout(model, np.array([[1.0, 0.5], [0.8, -0.9]]), DT, 200))
     path = plot_streamlines(

@@ -105,7 +105,15 @@ class LocalBackend:
         if self.start_method not in ("spawn", "forkserver"):
             raise InvalidInput("start_method", self.start_method, "'spawn' or 'forkserver'")
 
-    def map(self, setup, work, tasks, *, progress=False, description=""):
+    def map(
+        self,
+        setup: Callable[[], Any],
+        work: Callable[[Any, Task], Result],
+        tasks: Sequence[Task],
+        *,
+        progress: bool = False,
+        description: str = "",
+    ) -> list[Result]:
         tasks = list(tasks)
         results: list[Any] = [None] * len(tasks)
         workers = min(self.workers or default_workers(), max(1, len(tasks)))
@@ -139,7 +147,7 @@ class LocalBackend:
 
 
 # --- Ray ---------------------------------------------------------------------------------
-def import_ray():
+def import_ray() -> Any:
     """The ``ray`` module, or :class:`RwoaError` saying how to install it."""
     try:
         import ray
@@ -177,7 +185,15 @@ class RayBackend:
     def __post_init__(self) -> None:
         object.__setattr__(self, "workers", _check_workers(self.workers))
 
-    def map(self, setup, work, tasks, *, progress=False, description=""):
+    def map(
+        self,
+        setup: Callable[[], Any],
+        work: Callable[[Any, Task], Result],
+        tasks: Sequence[Task],
+        *,
+        progress: bool = False,
+        description: str = "",
+    ) -> list[Result]:
         ray = import_ray()
         from ray.util import ActorPool
 
@@ -205,7 +221,7 @@ class RayBackend:
             actors = [actor.remote(setup) for _ in range(min(count, len(tasks)))]
             pool = ActorPool(actors)
 
-            def submit(worker, item):
+            def submit(worker: Any, item: tuple[int, Any]) -> Any:
                 return worker.run.remote(work, *item)
 
             for index, result in pool.map_unordered(submit, list(enumerate(tasks))):
@@ -220,7 +236,7 @@ class RayBackend:
                 ray.shutdown()
 
 
-def make_backend(name: str, workers: int | None = None, **options) -> Backend:
+def make_backend(name: str, workers: int | None = None, **options: Any) -> Backend:
     """``"local"`` -> :class:`LocalBackend`, ``"ray"`` -> :class:`RayBackend`."""
     if name == "local":
         return LocalBackend(workers, **options)

@@ -12,8 +12,9 @@ from __future__ import annotations
 import json
 import platform
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,8 +23,14 @@ from rwoa.ds import LinearDS
 from rwoa.errors import InvalidInput
 from rwoa.obstacles import MovingObstacle, Obstacle, Sinusoid
 
+if TYPE_CHECKING:
+    from rwoa.control import WholeBodyController
+    from rwoa.robot.model import RobotModel
 
-def benchmark_obstacles(robot, q0: np.ndarray, count: int, seed: int) -> list[MovingObstacle]:
+
+def benchmark_obstacles(
+    robot: RobotModel, q0: np.ndarray, count: int, seed: int
+) -> list[MovingObstacle]:
     """``count`` oscillating ellipsoids: up to 3 near the arm, the rest 0.4-1.2 m away.
 
     None starts closer than 3 cm to the arm (a draw that does is drawn again), so the
@@ -58,7 +65,13 @@ _START_CLEARANCE = 0.03  # [m] between the arm at q0 and any benchmark obstacle
 
 
 def time_controller(
-    robot, controller, q0: np.ndarray, moving, steps: int, warmup: int, dt: float = 0.01
+    robot: RobotModel,
+    controller: WholeBodyController,
+    q0: np.ndarray,
+    moving: Sequence[MovingObstacle],
+    steps: int,
+    warmup: int,
+    dt: float = 0.01,
 ) -> np.ndarray:
     """Step times [us] of ``steps`` timed calls after ``warmup`` untimed ones."""
     q = q0.copy()
@@ -78,7 +91,7 @@ def time_controller(
 
 def latency_benchmark(
     robot_name: str = "panda",
-    counts=(1, 2, 5, 10, 20, 50, 100),
+    counts: Sequence[int] = (1, 2, 5, 10, 20, 50, 100),
     *,
     steps: int = 2000,
     warmup: int = 200,
@@ -138,13 +151,18 @@ def latency_benchmark(
     return report
 
 
-def _start_configuration(robot) -> np.ndarray:
+def _start_configuration(robot: RobotModel) -> np.ndarray:
     if robot.dof == 7 and "panda" in robot.name:
         return np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
     return 0.5 * (np.asarray(robot.q_lower) + np.asarray(robot.q_upper))
 
 
-def _near_count(robot, q0, moving, controller) -> int:
+def _near_count(
+    robot: RobotModel,
+    q0: np.ndarray,
+    moving: Sequence[MovingObstacle],
+    controller: WholeBodyController,
+) -> int:
     obstacles = [m.at(0.0) for m in moving]
     state = robot.evaluate(q0, obstacles, controller.params.influence_distance, pairs=True)
     return len({p.obstacle_index for p in state.pairs or ()})

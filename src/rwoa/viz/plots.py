@@ -10,11 +10,14 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+
+if TYPE_CHECKING:
+    from rwoa.sim.episode import Episode
 
 
 def _mark_distances(ax: Axes, d_m: float | None, d_i: float | None) -> None:
@@ -97,12 +100,12 @@ def plot_joint_velocities(
     return ax
 
 
-def _obstacle_labels(episode) -> list[str]:
+def _obstacle_labels(episode: Episode) -> list[str]:
     return [f"obstacle {j + 1}" for j in range(episode.obstacle_axes.shape[0])]
 
 
 def plot_episode(
-    episode, path: str | Path, *, d_m: float | None = None, d_i: float | None = None
+    episode: Episode, path: str | Path, *, d_m: float | None = None, d_i: float | None = None
 ) -> Path:
     """One figure: clearance per obstacle, EE position, joint velocities vs limits."""
     physics = episode.physics

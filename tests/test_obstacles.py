@@ -432,6 +432,7 @@ def test_with_pose_matches_a_validated_snapshot():
     shape = random_obstacle(rng, reactivity=0.8, smoothing=1.5)
     center, linear, angular = rng.normal(size=(3, 3))
     rotation = exp_so3(rng.normal(size=3))
+    before = shape.kernel_row.copy()
     fast = shape.with_pose(center, rotation, linear, angular)
     slow = Obstacle(
         center=center,
@@ -449,13 +450,54 @@ def test_with_pose_matches_a_validated_snapshot():
     np.testing.assert_array_equal(
         shape.kernel_row[k.SCALED_AXES :], fast.kernel_row[k.SCALED_AXES :]
     )
-    # the orientation is converted when first read, then kept
-    assert "orientation" not in vars(fast)
-    np.testing.assert_allclose(fast.orientation, slow.orientation, atol=1e-15)
-    assert fast.orientation is fast.orientation
+    # every field of the validated snapshot, the orientation as a quaternion
+    for name in (
+        "center",
+        "axes",
+        "powers",
+        "orientation",
+        "rotation",
+        "linear_velocity",
+        "angular_velocity",
+        "margin",
+        "reactivity",
+        "smoothing",
+    ):
+        np.testing.assert_allclose(getattr(fast, name), getattr(slow, name), atol=1e-15)
+    assert fast.shape_key == slow.shape_key
+    assert fast.orientation.shape == (4,) and fast.orientation[0] >= 0
+    assert fast.axes is shape.axes  # the validated shape is shared
+    np.testing.assert_array_equal(shape.kernel_row, before)  # the shape itself is unchanged
+    assert shape.kernel_row is not fast.kernel_row
+    with pytest.raises(AttributeError):
+        fast.center = np.zeros(3)  # frozen like any snapshot
     with pytest.raises(AttributeError, match="no_such_field"):
         fast.no_such_field  # noqa: B018
     assert Obstacle(center=np.zeros(3), axes=np.ones(3)).orientation.tolist() == [1, 0, 0, 0]
+
+
+def test_one_orientation_convention_everywhere():
+    # a quaternion (w, x, y, z) with w >= 0 in `orientation`, its matrix in `rotation`;
+    # either accepted on input, by obstacles and motion models alike
+    rotation = exp_so3([0.2, -0.4, 1.0])
+    quaternion = -Obstacle(center=np.zeros(3), axes=np.ones(3), orientation=rotation).orientation
+    for orientation in (rotation, quaternion):
+        for thing in (
+            Obstacle(center=np.zeros(3), axes=np.ones(3), orientation=orientation),
+            Static(center=np.zeros(3), orientation=orientation),
+            ConstantVelocity(start=np.zeros(3), velocity=np.ones(3), orientation=orientation),
+            ConstantAngularVelocity(
+                center=np.zeros(3), angular_velocity=np.ones(3), orientation=orientation
+            ),
+            Waypoints(times=[0.0, 1.0], positions=np.zeros((2, 3)), orientation=orientation),
+            Sinusoid(
+                center=np.zeros(3), amplitude=np.ones(3), frequency=1.0, orientation=orientation
+            ),
+        ):
+            assert thing.orientation.shape == (4,) and thing.orientation[0] >= 0
+            np.testing.assert_allclose(thing.orientation, -quaternion, atol=1e-14)
+            np.testing.assert_allclose(thing.rotation, rotation, atol=1e-14)
+    np.testing.assert_array_equal(MOTIONS["static"].state(3.0).rotation, MOTIONS["static"].rotation)
 
 
 def test_motions_without_spin_keep_their_orientation():
@@ -463,7 +505,7 @@ def test_motions_without_spin_keep_their_orientation():
         ConstantVelocity(start=np.zeros(3), velocity=[1.0, 0, 0], orientation=QUAT_Z90),
         ConstantAngularVelocity(center=np.zeros(3), angular_velocity=np.zeros(3)),
     ):
-        assert motion.state(2.5).rotation is motion.orientation
+        assert motion.state(2.5).rotation is motion.rotation
 
 
 @pytest.mark.parametrize("name", ["constant_velocity", "constant_angular_velocity"])
@@ -472,6 +514,6 @@ def test_spin_is_the_exponential_map(name):
     for t in (-3.0, -1e-7, 0.0, 1e-12, 0.4, 2.0, 50.0):
         np.testing.assert_allclose(
             motion.state(t).rotation,
-            exp_so3(motion.angular_velocity * t) @ motion.orientation,
+            exp_so3(motion.angular_velocity * t) @ motion.rotation,
             atol=1e-13,
         )

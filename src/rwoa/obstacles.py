@@ -8,21 +8,25 @@ distance function of Eq 5 is evaluated in the obstacle's own frame,
 so ``Gamma = 1`` on the (margin-scaled) surface, ``> 1`` outside and ``< 1`` inside
 (Eq 4). Points are ``(..., 3)`` arrays, batch axes first.
 
+Orientations follow one convention everywhere (obstacles and motion models):
+``orientation`` is a unit quaternion ``(w, x, y, z)`` with ``w >= 0`` and ``rotation`` the
+matrix ``R`` (world <- obstacle) derived from it; either form is accepted on input.
+
 Each snapshot also carries its parameters as one flat row, ``Obstacle.kernel_row``, built
-once with the snapshot, so that the modulation (:mod:`rwoa.modulation`) packs N
-snapshots with one array call. Its layout is that of :mod:`rwoa._layout`: center (3),
-rotation row-major (9), linear velocity (3), angular velocity (3), margin-scaled axes
-(3), powers (3), reactivity, smoothing. A snapshot's arrays are not to be modified in
-place (the row would not follow).
+once with the snapshot, so that compiled code gets N snapshots with one array call
+(:func:`rwoa.modulation.obstacle_rows`). Its layout is :mod:`rwoa._layout`'s. A
+snapshot's arrays are not to be modified in place (the row would not follow).
 """
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, NamedTuple, Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from rwoa import _layout
 from rwoa._validate import finite_array, points, positive_scalar
@@ -30,11 +34,21 @@ from rwoa.errors import InvalidInput
 from rwoa.rotations import as_rotation_matrix, matrix_to_quat_wxyz, skew
 
 
-def _vector3(field_name: str, value) -> np.ndarray:
+def _vector3(field_name: str, value: ArrayLike) -> np.ndarray:
     return finite_array(field_name, value, (3,))
 
 
-def _per_axis(field_name: str, value) -> np.ndarray:
+def _orientation(value: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A quaternion ``(w, x, y, z)`` or a rotation matrix -> (quaternion with ``w >= 0``,
+    rotation matrix (3, 3)); the one convention of every class here."""
+    rotation = as_rotation_matrix(value)
+    return matrix_to_quat_wxyz(rotation), rotation
+
+
+_IDENTITY = (1.0, 0.0, 0.0, 0.0)
+
+
+def _per_axis(field_name: str, value: ArrayLike) -> np.ndarray:
     array = finite_array(field_name, value)
     if array.ndim == 0:
         return np.full(3, float(array))
@@ -68,8 +82,7 @@ class Obstacle:
     center: np.ndarray
     axes: np.ndarray
     powers: np.ndarray = (1, 1, 1)  # type: ignore[assignment]
-    # a factory, so that no class attribute hides a with_pose snapshot's missing (lazy) one
-    orientation: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
+    orientation: np.ndarray = _IDENTITY  # type: ignore[assignment]
     linear_velocity: np.ndarray = (0.0, 0.0, 0.0)  # type: ignore[assignment]
     angular_velocity: np.ndarray = (0.0, 0.0, 0.0)  # type: ignore[assignment]
     margin: np.ndarray | float = 1.0
@@ -92,9 +105,9 @@ class Obstacle:
         if powers.shape != (3,) or np.any(powers < 1) or np.any(powers != np.round(powers)):
             raise InvalidInput("powers", self.powers, "three positive integers (1 = ellipsoid)")
         set_(self, "powers", powers.astype(int))
-        rotation = as_rotation_matrix(self.orientation)
+        orientation, rotation = _orientation(self.orientation)
+        set_(self, "orientation", orientation)
         set_(self, "rotation", rotation)
-        set_(self, "orientation", matrix_to_quat_wxyz(rotation))
         set_(self, "linear_velocity", _vector3("linear_velocity", self.linear_velocity))
         set_(self, "angular_velocity", _vector3("angular_velocity", self.angular_velocity))
         margin = _per_axis("margin", self.margin)
@@ -119,17 +132,6 @@ class Obstacle:
         row.flags.writeable = False
         set_(self, "kernel_row", row)
         set_(self, "shape_key", (axes.tobytes(), self.powers.tobytes()))
-
-    if not TYPE_CHECKING:  # hidden from type checkers, which would accept any attribute
-
-        def __getattr__(self, name: str):
-            # Called only for a missing attribute: the orientation of a with_pose
-            # snapshot, converted from its rotation matrix when first read.
-            if name == "orientation" and "rotation" in self.__dict__:
-                orientation = matrix_to_quat_wxyz(self.__dict__["rotation"])
-                object.__setattr__(self, "orientation", orientation)
-                return orientation
-            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     # --- Eq 5 -----------------------------------------------------------------------
     def to_local(self, x: np.ndarray) -> np.ndarray:
@@ -186,15 +188,27 @@ class Obstacle:
         linear_velocity: np.ndarray,
         angular_velocity: np.ndarray,
     ) -> Obstacle:
-        """A copy at a new pose and velocity. Inputs are trusted (used by motion models
-        in hot loops): ``rotation`` must be a proper rotation matrix. Its ``orientation``
-        is converted from ``rotation`` only when first read."""
+        """This obstacle's shape at a new pose and velocity (a :class:`MotionState`'s).
+
+        Args:
+            center: Center ``c`` [m], world frame, (3,), finite.
+            rotation: ``R`` (world <- obstacle), a proper rotation matrix (3, 3).
+            linear_velocity: [m/s], world frame, (3,), finite.
+            angular_velocity: [rad/s], world frame, (3,), finite.
+
+        The shape parameters were validated with ``self`` and are shared; the pose is
+        trusted (motion models give it). The snapshot is a copy with the pose fields
+        replaced rather than a new validated Obstacle: motion models call this for every
+        obstacle at every simulator step, and the validating constructor costs about 8
+        times as much (measured back to back on the 2-core project machine, under load:
+        25 us against 200 us). The quaternion conversion is 10 us of the 25.
+        """
         center = np.ascontiguousarray(center, dtype=float)
         rotation = np.ascontiguousarray(rotation, dtype=float)
         linear_velocity = np.ascontiguousarray(linear_velocity, dtype=float)
         angular_velocity = np.ascontiguousarray(angular_velocity, dtype=float)
-        # the C-contiguous float64 parts joined as bytes: a third of np.concatenate's cost,
-        # and read-only
+        # the pose columns of the row, then this shape's: C-contiguous float64 parts joined
+        # as bytes (read-only; a third of np.concatenate's cost)
         parts = (
             center,
             rotation,
@@ -202,22 +216,19 @@ class Obstacle:
             angular_velocity,
             self.kernel_row[_layout.POSE_SIZE :],
         )
-        row = np.frombuffer(b"".join(parts))  # type: ignore[arg-type]
-        new = object.__new__(Obstacle)
-        new.__dict__.update(
-            center=center,
-            axes=self.axes,
-            powers=self.powers,
-            rotation=rotation,
-            linear_velocity=linear_velocity,
-            angular_velocity=angular_velocity,
-            margin=self.margin,
-            reactivity=self.reactivity,
-            smoothing=self.smoothing,
-            kernel_row=row,
-            shape_key=self.shape_key,
-        )
-        return new
+        row = np.frombuffer(b"".join(parts))  # type: ignore[arg-type]  # ndarrays are buffers
+        snapshot = copy.copy(self)
+        pose = {
+            "center": center,
+            "orientation": matrix_to_quat_wxyz(rotation),
+            "rotation": rotation,
+            "linear_velocity": linear_velocity,
+            "angular_velocity": angular_velocity,
+            "kernel_row": row,
+        }
+        for name, value in pose.items():
+            object.__setattr__(snapshot, name, value)
+        return snapshot
 
 
 # --- motion models ----------------------------------------------------------------------
@@ -252,45 +263,56 @@ class _Spin(NamedTuple):
     second: np.ndarray  # (3, 3) K^2 R0
 
     @staticmethod
-    def of(angular_velocity: np.ndarray, orientation: np.ndarray) -> _Spin | None:
-        """None without spin (then R(t) = R0)."""
+    def of(angular_velocity: np.ndarray, initial: np.ndarray) -> _Spin | None:
+        """The spin of ``angular_velocity`` [rad/s] from the rotation ``initial`` (R0);
+        None without spin (then R(t) = R0)."""
         rate = float(np.linalg.norm(angular_velocity))
         if rate == 0.0:
             return None
         axis = skew(angular_velocity / rate)
-        first = axis @ orientation
+        first = axis @ initial
         return _Spin(rate, first, axis @ first)
 
-    def rotation(self, orientation: np.ndarray, t: float) -> np.ndarray:
+    def rotation(self, initial: np.ndarray, t: float) -> np.ndarray:
+        """R(t) [-] from R0 = ``initial`` at time ``t`` [s]."""
         angle = self.rate * t
         half = math.sin(0.5 * angle)
         # 1 - cos = 2 sin^2(angle / 2), without cancellation at small angles
-        return orientation + math.sin(angle) * self.first + (2.0 * half * half) * self.second
+        return initial + math.sin(angle) * self.first + (2.0 * half * half) * self.second
 
 
 @dataclass(frozen=True)
 class Static:
-    """An obstacle that does not move."""
+    """An obstacle that does not move: ``center`` [m] (3,); ``orientation`` a quaternion
+    ``(w, x, y, z)`` (a rotation matrix is accepted), ``rotation`` its matrix (derived)."""
 
     center: np.ndarray
-    orientation: np.ndarray = (1.0, 0.0, 0.0, 0.0)  # type: ignore[assignment]
+    orientation: np.ndarray = _IDENTITY  # type: ignore[assignment]
+    rotation: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "center", _vector3("center", self.center))
-        object.__setattr__(self, "orientation", as_rotation_matrix(self.orientation))
+        orientation, rotation = _orientation(self.orientation)
+        object.__setattr__(self, "orientation", orientation)
+        object.__setattr__(self, "rotation", rotation)
 
     def state(self, t: float) -> MotionState:
-        return MotionState(self.center, self.orientation, _ZERO3, _ZERO3)
+        return MotionState(self.center, self.rotation, _ZERO3, _ZERO3)
 
 
 @dataclass(frozen=True)
 class ConstantVelocity:
-    """Constant world-frame twist: ``c(t) = start + v t``, ``R(t) = exp([w] t) R0``."""
+    """Constant world-frame twist: ``c(t) = start + v t``, ``R(t) = exp([w] t) R0``.
+
+    ``start`` [m], ``velocity`` v [m/s] and ``angular_velocity`` w [rad/s] (3,), world
+    frame; ``orientation`` a quaternion ``(w, x, y, z)`` (a rotation matrix is accepted)
+    at t = 0, ``rotation`` its matrix R0 (derived)."""
 
     start: np.ndarray
     velocity: np.ndarray
     angular_velocity: np.ndarray = (0.0, 0.0, 0.0)  # type: ignore[assignment]
-    orientation: np.ndarray = (1.0, 0.0, 0.0, 0.0)  # type: ignore[assignment]
+    orientation: np.ndarray = _IDENTITY  # type: ignore[assignment]
+    rotation: np.ndarray = field(init=False, repr=False, compare=False)
     _spin: _Spin | None = field(init=False, repr=False, compare=False)  # derived
 
     def __post_init__(self) -> None:
@@ -299,11 +321,13 @@ class ConstantVelocity:
         object.__setattr__(
             self, "angular_velocity", _vector3("angular_velocity", self.angular_velocity)
         )
-        object.__setattr__(self, "orientation", as_rotation_matrix(self.orientation))
-        object.__setattr__(self, "_spin", _Spin.of(self.angular_velocity, self.orientation))
+        orientation, rotation = _orientation(self.orientation)
+        object.__setattr__(self, "orientation", orientation)
+        object.__setattr__(self, "rotation", rotation)
+        object.__setattr__(self, "_spin", _Spin.of(self.angular_velocity, rotation))
 
     def state(self, t: float) -> MotionState:
-        rotation = self.orientation
+        rotation = self.rotation
         if self._spin is not None:
             rotation = self._spin.rotation(rotation, t)
         return MotionState(
@@ -313,11 +337,14 @@ class ConstantVelocity:
 
 @dataclass(frozen=True)
 class ConstantAngularVelocity:
-    """Rotation in place about the center at a constant world-frame angular velocity."""
+    """Rotation in place about ``center`` [m] at a constant world-frame
+    ``angular_velocity`` [rad/s]; ``orientation`` a quaternion ``(w, x, y, z)`` (a rotation
+    matrix is accepted) at t = 0, ``rotation`` its matrix (derived)."""
 
     center: np.ndarray
     angular_velocity: np.ndarray
-    orientation: np.ndarray = (1.0, 0.0, 0.0, 0.0)  # type: ignore[assignment]
+    orientation: np.ndarray = _IDENTITY  # type: ignore[assignment]
+    rotation: np.ndarray = field(init=False, repr=False, compare=False)
     _spin: _Spin | None = field(init=False, repr=False, compare=False)  # derived
 
     def __post_init__(self) -> None:
@@ -325,11 +352,13 @@ class ConstantAngularVelocity:
         object.__setattr__(
             self, "angular_velocity", _vector3("angular_velocity", self.angular_velocity)
         )
-        object.__setattr__(self, "orientation", as_rotation_matrix(self.orientation))
-        object.__setattr__(self, "_spin", _Spin.of(self.angular_velocity, self.orientation))
+        orientation, rotation = _orientation(self.orientation)
+        object.__setattr__(self, "orientation", orientation)
+        object.__setattr__(self, "rotation", rotation)
+        object.__setattr__(self, "_spin", _Spin.of(self.angular_velocity, rotation))
 
     def state(self, t: float) -> MotionState:
-        rotation = self.orientation
+        rotation = self.rotation
         if self._spin is not None:
             rotation = self._spin.rotation(rotation, t)
         return MotionState(self.center, rotation, _ZERO3, self.angular_velocity)
@@ -340,11 +369,13 @@ class Waypoints:
     """Piecewise-linear path through ``positions`` (K, 3) at strictly increasing ``times``
     (K,) [s]. Before the first time the obstacle waits at the first point, after the last
     it stays at the last one (velocity 0). At a knot the velocity is that of the segment
-    that starts there."""
+    that starts there. ``orientation`` a quaternion ``(w, x, y, z)`` (a rotation matrix is
+    accepted), ``rotation`` its matrix (derived); both constant."""
 
     times: np.ndarray
     positions: np.ndarray
-    orientation: np.ndarray = (1.0, 0.0, 0.0, 0.0)  # type: ignore[assignment]
+    orientation: np.ndarray = _IDENTITY  # type: ignore[assignment]
+    rotation: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         times = finite_array("times", self.times)
@@ -355,45 +386,52 @@ class Waypoints:
             raise InvalidInput("positions", self.positions, f"an array of shape ({times.size}, 3)")
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "positions", positions)
-        object.__setattr__(self, "orientation", as_rotation_matrix(self.orientation))
+        orientation, rotation = _orientation(self.orientation)
+        object.__setattr__(self, "orientation", orientation)
+        object.__setattr__(self, "rotation", rotation)
 
     def state(self, t: float) -> MotionState:
         if t < self.times[0]:
-            return MotionState(self.positions[0], self.orientation, _ZERO3, _ZERO3)
+            return MotionState(self.positions[0], self.rotation, _ZERO3, _ZERO3)
         if t >= self.times[-1]:
-            return MotionState(self.positions[-1], self.orientation, _ZERO3, _ZERO3)
+            return MotionState(self.positions[-1], self.rotation, _ZERO3, _ZERO3)
         k = int(np.searchsorted(self.times, t, side="right")) - 1
         velocity = (self.positions[k + 1] - self.positions[k]) / (self.times[k + 1] - self.times[k])
         center = self.positions[k] + velocity * (t - self.times[k])
-        return MotionState(center, self.orientation, velocity, _ZERO3)
+        return MotionState(center, self.rotation, velocity, _ZERO3)
 
 
 @dataclass(frozen=True)
 class Sinusoid:
     """``c(t) = center + amplitude * sin(2 pi frequency t + phase)`` per axis.
 
-    ``amplitude`` [m] (3,), ``frequency`` [Hz] > 0, ``phase`` [rad] scalar or (3,).
+    ``center`` [m] (3,), ``amplitude`` [m] (3,), ``frequency`` [Hz] > 0, ``phase`` [rad]
+    scalar or (3,); ``orientation`` a quaternion ``(w, x, y, z)`` (a rotation matrix is
+    accepted), ``rotation`` its matrix (derived); both constant.
     """
 
     center: np.ndarray
     amplitude: np.ndarray
     frequency: float
     phase: np.ndarray | float = 0.0
-    orientation: np.ndarray = (1.0, 0.0, 0.0, 0.0)  # type: ignore[assignment]
+    orientation: np.ndarray = _IDENTITY  # type: ignore[assignment]
+    rotation: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "center", _vector3("center", self.center))
         object.__setattr__(self, "amplitude", _vector3("amplitude", self.amplitude))
         object.__setattr__(self, "frequency", positive_scalar("frequency", self.frequency))
         object.__setattr__(self, "phase", _per_axis("phase", self.phase))
-        object.__setattr__(self, "orientation", as_rotation_matrix(self.orientation))
+        orientation, rotation = _orientation(self.orientation)
+        object.__setattr__(self, "orientation", orientation)
+        object.__setattr__(self, "rotation", rotation)
 
     def state(self, t: float) -> MotionState:
         omega = 2.0 * np.pi * self.frequency
         angle = omega * t + self.phase
         return MotionState(
             self.center + self.amplitude * np.sin(angle),
-            self.orientation,
+            self.rotation,
             self.amplitude * omega * np.cos(angle),
             _ZERO3,
         )

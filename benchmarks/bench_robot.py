@@ -6,8 +6,9 @@ p = 2 superquadric), 3 of them within 0.3 m of the arm and the others farther th
 critical points with their Jacobians. The configuration moves along a small joint-space
 loop (+-0.05 rad) so that no call repeats the previous one. Cases: the 10-obstacle scene,
 its 2 nearest obstacles (the paper's setting), no obstacles (kinematics only), the
-10-obstacle scene on the Pinocchio + coal path (``evaluate_exact``, the compiled path's
-reference), and with every near pair and its Jacobian (for APF/QP controllers).
+10-obstacle scene on the brute-force Pinocchio + coal path (``evaluate_exact``: one coal
+query for every shape-obstacle pair, the compiled path's reference, not a hot path), and
+with every near pair and its Jacobian (for APF/QP controllers).
 
     python benchmarks/bench_robot.py --calls 5000 --json bench_robot.json
     python benchmarks/bench_robot.py --compare old.json new.json
@@ -21,14 +22,17 @@ import math
 import platform
 import sys
 import time
+from collections.abc import Callable
 
 import numpy as np
 
 from rwoa.obstacles import Obstacle
-from rwoa.robot import load_robot
+from rwoa.robot import RobotModel, load_robot
 
 
-def make_scene(robot, seed: int = 0, near: int = 3, far: int = 7, influence: float = 0.3):
+def make_scene(
+    robot: RobotModel, seed: int = 0, near: int = 3, far: int = 7, influence: float = 0.3
+):
     """Obstacles with exactly ``near`` within ``influence`` of the arm at q_default."""
     rng = np.random.default_rng(seed)
     q = robot.q_default
@@ -52,13 +56,17 @@ def make_scene(robot, seed: int = 0, near: int = 3, far: int = 7, influence: flo
     return [obstacles[i] for i in order]
 
 
-def configurations(robot, count: int = 100, amplitude: float = 0.05) -> list[np.ndarray]:
+def configurations(
+    robot: RobotModel, count: int = 100, amplitude: float = 0.05
+) -> list[np.ndarray]:
     phase = np.linspace(0.0, 2.0 * math.pi, count, endpoint=False)
     offsets = np.arange(1, robot.dof + 1)
     return [robot.q_default + amplitude * np.sin(p * offsets) for p in phase]
 
 
-def _time(call, qs, calls: int, warmup: int) -> tuple[np.ndarray, np.ndarray]:
+def _time(
+    call: Callable[[np.ndarray], object], qs: list[np.ndarray], calls: int, warmup: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Per-call wall-clock and thread CPU times [us]. On a shared machine the wall-clock
     tail includes preemptions (one scheduler tick is about 4 ms); CPU time does not."""
     for i in range(warmup):

@@ -21,7 +21,7 @@ import importlib.metadata
 import os
 from collections.abc import Callable
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import pinocchio as pin
 
@@ -96,7 +96,7 @@ def _reference(model_path: Path, srdf_path: Path, name: str, joints: list[str]) 
     return values
 
 
-def panda(finger_opening: float = 0.04, **options) -> RobotModel:
+def panda(finger_opening: float = 0.04, **options: Any) -> RobotModel:
     """Franka Emika Panda, 7 DoF (see the module notes)."""
     if not 0.0 <= finger_opening <= 0.04:
         raise InvalidInput("finger_opening", finger_opening, "a finger position in [0, 0.04] m")
@@ -122,7 +122,7 @@ def panda(finger_opening: float = 0.04, **options) -> RobotModel:
     )
 
 
-def talos_left_arm(with_torso: bool = False, **options) -> RobotModel:
+def talos_left_arm(with_torso: bool = False, **options: Any) -> RobotModel:
     """PAL Talos left arm (7 DoF), or torso + left arm (9 DoF) (see the module notes)."""
     robots = robot_data_dir()
     urdf = robots / "talos_data" / "robots" / "talos_reduced.urdf"
@@ -168,7 +168,7 @@ def list_robots() -> list[RobotInfo]:
     return [RobotInfo(name, dof, frame, text) for name, (_, dof, frame, text) in _ROBOTS.items()]
 
 
-def load_robot(name: str, **options) -> RobotModel:
+def load_robot(name: str, **options: Any) -> RobotModel:
     """Build a named robot (see :func:`list_robots`); ``options`` go to its builder
     (e.g. ``with_torso=True`` for Talos, ``finger_opening`` for the Panda, or any keyword
     of :meth:`RobotModel.from_urdf` such as ``ee_offset`` or ``merge_capsules``)."""

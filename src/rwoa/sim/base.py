@@ -92,9 +92,12 @@ class SimState(NamedTuple):
 
 
 class Clearance(NamedTuple):
-    """Clearances at one instant, per obstacle (signed, no margin; < 0 is penetration).
+    """Clearances at one instant, per obstacle (signed, no margin; < 0 is penetration), as
+    a simulator measures them, with witness points.
 
-    ``inf`` (with NaN witness points) where a part has no geometry.
+    ``inf`` (with NaN witness points) where a part has no geometry. (The robot model's
+    exact minima over obstacles are a different result,
+    :class:`rwoa.robot.PortionClearance`.)
     """
 
     ee: np.ndarray  # (N,) [m] min over the EE geoms

@@ -7,7 +7,7 @@ Reports, after a warm-up (which also compiles or loads the kernels), the median 
 
 * ``snapshots``: the control-loop case, a list of fresh ``rwoa.Obstacle`` snapshots
   (``obstacles_at(moving, t)`` at another time for every call), packed by the call;
-* ``packed``: the same obstacles packed once by ``pack_obstacles``;
+* ``packed``: the same obstacles packed once by ``pack_obstacles`` (their rows);
 * ``inside``: a point inside the first obstacle's margin, on snapshots;
 
 each for moving, rotating obstacles and for static ones (query points outside every
@@ -24,6 +24,7 @@ import json
 import platform
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numba
@@ -32,6 +33,7 @@ import numpy as np
 from rwoa.modulation import modulated_velocity, modulated_velocity_batch, pack_obstacles
 from rwoa.obstacles import (
     ConstantVelocity,
+    Motion,
     MovingObstacle,
     Obstacle,
     Static,
@@ -57,6 +59,7 @@ def make_moving_obstacles(
             margin=1.2,
         )
         start, orientation = rng.uniform(-2.0, 2.0, 3), rng.normal(size=4)
+        motion: Motion
         if moving:
             motion = ConstantVelocity(
                 start=start,
@@ -78,7 +81,9 @@ def outside_point(rng: np.random.Generator, obstacles: list[Obstacle]) -> np.nda
             return x
 
 
-def time_calls(function, arguments: list[tuple], calls: int, warmup: int) -> np.ndarray:
+def time_calls(
+    function: Callable[..., object], arguments: list[tuple], calls: int, warmup: int
+) -> np.ndarray:
     """Per-call wall times [ns] of ``function(*arguments[i % len])``."""
     for i in range(warmup):
         function(*arguments[i % len(arguments)])

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from rwoa.errors import InvalidInput
 
 
-def finite_array(field: str, value, shape: tuple[int, ...] | None = None) -> np.ndarray:
+def finite_array(field: str, value: ArrayLike, shape: tuple[int, ...] | None = None) -> np.ndarray:
     """Return ``value`` as a float array, checking it is finite and, if given, its shape."""
     try:
         array = np.asarray(value, dtype=float)
@@ -20,7 +23,7 @@ def finite_array(field: str, value, shape: tuple[int, ...] | None = None) -> np.
     return array
 
 
-def points(field: str, value, dim: int = 3) -> np.ndarray:
+def points(field: str, value: ArrayLike, dim: int = 3) -> np.ndarray:
     """Return a finite float array of shape ``(..., dim)``."""
     array = finite_array(field, value)
     if array.ndim == 0 or array.shape[-1] != dim:
@@ -28,23 +31,24 @@ def points(field: str, value, dim: int = 3) -> np.ndarray:
     return array
 
 
-def positive_scalar(field: str, value) -> float:
-    """Return ``value`` as a finite float > 0."""
+def _scalar(field: str, value: float, allowed: str) -> float:
     try:
-        number = float(value)
+        return float(value)
     except (TypeError, ValueError) as exc:
-        raise InvalidInput(field, value, "a finite number > 0") from exc
-    if not np.isfinite(number) or number <= 0.0:
+        raise InvalidInput(field, value, allowed) from exc
+
+
+def positive_scalar(field: str, value: float) -> float:
+    """Return ``value`` as a finite float > 0."""
+    number = _scalar(field, value, "a finite number > 0")
+    if not (number > 0.0 and math.isfinite(number)):
         raise InvalidInput(field, value, "a finite number > 0")
     return number
 
 
-def nonnegative_scalar(field: str, value) -> float:
-    """Return ``value`` as a finite float >= 0."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInput(field, value, "a finite number >= 0") from exc
-    if not np.isfinite(number) or number < 0.0:
+def nonnegative_scalar(field: str, value: float) -> float:
+    """Return ``value`` as a finite float >= 0 (cheap: it runs on every modulation call)."""
+    number = _scalar(field, value, "a finite number >= 0")
+    if not (number >= 0.0 and math.isfinite(number)):
         raise InvalidInput(field, value, "a finite number >= 0")
     return number

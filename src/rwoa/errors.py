@@ -16,7 +16,7 @@ class RwoaError(Exception):
 class InvalidInput(RwoaError, ValueError):
     """A parameter or an input array is malformed or out of range."""
 
-    def __init__(self, field: str, value: Any, allowed: str):
+    def __init__(self, field: str, value: Any, allowed: str) -> None:
         self.field = field
         self.value = value
         self.allowed = allowed

@@ -36,6 +36,7 @@ The error scales linearly with the size of the obstacle and roughly as
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial import ConvexHull
 
 from rwoa._validate import finite_array
@@ -44,7 +45,7 @@ from rwoa.errors import InvalidInput
 DEFAULT_RESOLUTION = 16
 
 
-def _axes_powers(axes, powers) -> tuple[np.ndarray, np.ndarray]:
+def _axes_powers(axes: ArrayLike, powers: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     axes = finite_array("axes", axes, (3,))
     if np.any(axes <= 0):
         raise InvalidInput("axes", axes, "three lengths > 0 [m]")
@@ -79,7 +80,7 @@ def _cube_sphere(resolution: int) -> np.ndarray:
     return np.unique(np.round(points, 12), axis=0)
 
 
-def superquadric_points(axes, powers, directions: np.ndarray) -> np.ndarray:
+def superquadric_points(axes: ArrayLike, powers: ArrayLike, directions: np.ndarray) -> np.ndarray:
     """Map unit vectors ``s`` (..., 3) onto the surface: ``a sign(s) |s|**(1/p)`` (..., 3)."""
     axes, powers = _axes_powers(axes, powers)
     s = np.asarray(directions, dtype=float)
@@ -87,7 +88,7 @@ def superquadric_points(axes, powers, directions: np.ndarray) -> np.ndarray:
 
 
 def superquadric_mesh(
-    axes, powers=(1, 1, 1), resolution: int = DEFAULT_RESOLUTION
+    axes: ArrayLike, powers: ArrayLike = (1, 1, 1), resolution: int = DEFAULT_RESOLUTION
 ) -> tuple[np.ndarray, np.ndarray]:
     """Closed convex triangle mesh inscribed in a superquadric, in its own frame.
 
@@ -119,7 +120,7 @@ def superquadric_mesh(
     return vertices, faces
 
 
-def superquadric_support(axes, powers, directions: np.ndarray) -> np.ndarray:
+def superquadric_support(axes: ArrayLike, powers: ArrayLike, directions: np.ndarray) -> np.ndarray:
     """Support function ``h(u) = max_{x on surface} u . x`` (...,) for directions (..., 3).
 
     With equal powers ``p`` it is the dual norm ``(sum |a_i u_i|**q)**(1/q)``,
@@ -162,8 +163,8 @@ def _fibonacci_sphere(count: int) -> np.ndarray:
 
 
 def superquadric_mesh_error(
-    axes,
-    powers,
+    axes: ArrayLike,
+    powers: ArrayLike,
     vertices: np.ndarray,
     faces: np.ndarray | None = None,
     samples: int = 20000,

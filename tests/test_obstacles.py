@@ -517,3 +517,21 @@ def test_spin_is_the_exponential_map(name):
             exp_so3(motion.angular_velocity * t) @ motion.rotation,
             atol=1e-13,
         )
+
+
+@pytest.mark.parametrize("name", sorted(MOTIONS))
+def test_snapshots_have_the_orientation_of_their_rotation(name):
+    # constant orientations travel with the state (no conversion each step); spinning
+    # ones are converted from the rotation: the same quaternion either way
+    shape = Obstacle(center=np.zeros(3), axes=[0.3, 0.2, 0.1])
+    motion = MOTIONS[name]
+    for t in (0.0, 0.7, 3.5):
+        state = motion.state(t)
+        spinning = bool(np.any(state.angular_velocity))
+        assert (state.orientation is None) == spinning
+        snapshot = MovingObstacle(shape=shape, motion=motion).at(t)
+        converted = shape.with_pose(*state[:4])
+        np.testing.assert_allclose(snapshot.orientation, converted.orientation, atol=1e-15)
+        np.testing.assert_allclose(
+            quat_wxyz_to_matrix(snapshot.orientation), state.rotation, atol=1e-14
+        )

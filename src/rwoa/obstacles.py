@@ -187,6 +187,7 @@ class Obstacle:
         rotation: np.ndarray,
         linear_velocity: np.ndarray,
         angular_velocity: np.ndarray,
+        orientation: np.ndarray | None = None,
     ) -> Obstacle:
         """This obstacle's shape at a new pose and velocity (a :class:`MotionState`'s).
 
@@ -195,13 +196,16 @@ class Obstacle:
             rotation: ``R`` (world <- obstacle), a proper rotation matrix (3, 3).
             linear_velocity: [m/s], world frame, (3,), finite.
             angular_velocity: [rad/s], world frame, (3,), finite.
+            orientation: The quaternion ``(w, x, y, z)``, ``w >= 0``, of ``rotation``
+                where the caller has it; None: converted from ``rotation``.
 
         The shape parameters were validated with ``self`` and are shared; the pose is
         trusted (motion models give it). The snapshot is a copy with the pose fields
         replaced rather than a new validated Obstacle: motion models call this for every
         obstacle at every simulator step, and the validating constructor costs about 8
         times as much (measured back to back on the 2-core project machine, under load:
-        25 us against 200 us). The quaternion conversion is 10 us of the 25.
+        25 us against 200 us). The quaternion conversion is 10 us of the 25, which is why
+        motion models with a constant orientation pass theirs.
         """
         center = np.ascontiguousarray(center, dtype=float)
         rotation = np.ascontiguousarray(rotation, dtype=float)
@@ -220,7 +224,11 @@ class Obstacle:
         snapshot = copy.copy(self)
         pose = {
             "center": center,
-            "orientation": matrix_to_quat_wxyz(rotation),
+            "orientation": (
+                matrix_to_quat_wxyz(rotation)
+                if orientation is None
+                else np.ascontiguousarray(orientation, dtype=float)
+            ),
             "rotation": rotation,
             "linear_velocity": linear_velocity,
             "angular_velocity": angular_velocity,
@@ -241,6 +249,9 @@ class MotionState(NamedTuple):
     rotation: np.ndarray  # (3, 3) world <- obstacle
     linear_velocity: np.ndarray  # (3,) [m/s]
     angular_velocity: np.ndarray  # (3,) [rad/s], world frame
+    # (4,) quaternion (w, x, y, z), w >= 0, of rotation, where the motion keeps one (a
+    # constant orientation); None: Obstacle.with_pose converts the rotation
+    orientation: np.ndarray | None = None
 
 
 @runtime_checkable
@@ -297,7 +308,7 @@ class Static:
         object.__setattr__(self, "rotation", rotation)
 
     def state(self, t: float) -> MotionState:
-        return MotionState(self.center, self.rotation, _ZERO3, _ZERO3)
+        return MotionState(self.center, self.rotation, _ZERO3, _ZERO3, self.orientation)
 
 
 @dataclass(frozen=True)
@@ -327,12 +338,13 @@ class ConstantVelocity:
         object.__setattr__(self, "_spin", _Spin.of(self.angular_velocity, rotation))
 
     def state(self, t: float) -> MotionState:
-        rotation = self.rotation
-        if self._spin is not None:
-            rotation = self._spin.rotation(rotation, t)
-        return MotionState(
-            self.start + self.velocity * t, rotation, self.velocity, self.angular_velocity
-        )
+        center = self.start + self.velocity * t
+        if self._spin is None:
+            return MotionState(
+                center, self.rotation, self.velocity, self.angular_velocity, self.orientation
+            )
+        rotation = self._spin.rotation(self.rotation, t)
+        return MotionState(center, rotation, self.velocity, self.angular_velocity)
 
 
 @dataclass(frozen=True)
@@ -358,9 +370,11 @@ class ConstantAngularVelocity:
         object.__setattr__(self, "_spin", _Spin.of(self.angular_velocity, rotation))
 
     def state(self, t: float) -> MotionState:
-        rotation = self.rotation
-        if self._spin is not None:
-            rotation = self._spin.rotation(rotation, t)
+        if self._spin is None:
+            return MotionState(
+                self.center, self.rotation, _ZERO3, self.angular_velocity, self.orientation
+            )
+        rotation = self._spin.rotation(self.rotation, t)
         return MotionState(self.center, rotation, _ZERO3, self.angular_velocity)
 
 
@@ -392,13 +406,13 @@ class Waypoints:
 
     def state(self, t: float) -> MotionState:
         if t < self.times[0]:
-            return MotionState(self.positions[0], self.rotation, _ZERO3, _ZERO3)
+            return MotionState(self.positions[0], self.rotation, _ZERO3, _ZERO3, self.orientation)
         if t >= self.times[-1]:
-            return MotionState(self.positions[-1], self.rotation, _ZERO3, _ZERO3)
+            return MotionState(self.positions[-1], self.rotation, _ZERO3, _ZERO3, self.orientation)
         k = int(np.searchsorted(self.times, t, side="right")) - 1
         velocity = (self.positions[k + 1] - self.positions[k]) / (self.times[k + 1] - self.times[k])
         center = self.positions[k] + velocity * (t - self.times[k])
-        return MotionState(center, self.rotation, velocity, _ZERO3)
+        return MotionState(center, self.rotation, velocity, _ZERO3, self.orientation)
 
 
 @dataclass(frozen=True)
@@ -434,6 +448,7 @@ class Sinusoid:
             self.rotation,
             self.amplitude * omega * np.cos(angle),
             _ZERO3,
+            self.orientation,
         )
 
 

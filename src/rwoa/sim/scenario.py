@@ -119,8 +119,6 @@ _SIMULATORS = ("mujoco", "kinematic")
 
 
 # --- small checks that name the key path ---------------------------------------------
-
-
 @contextlib.contextmanager
 def _at(path: str) -> Iterator[None]:
     """Re-raise an InvalidInput from a constructor with ``path`` prefixed to its field."""
@@ -185,8 +183,6 @@ def _string(value: Any, path: str) -> str:
 
 
 # --- the scenario ----------------------------------------------------------------------
-
-
 @dataclass(frozen=True)
 class Scenario:
     """A validated scenario file.
@@ -494,8 +490,6 @@ def check_scenario(scenario: Scenario, robot: RobotModel) -> None:
 
 
 # --- files -------------------------------------------------------------------------------
-
-
 def _scenario_dir():
     return resources.files("rwoa").joinpath("scenarios")
 

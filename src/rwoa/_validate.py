@@ -31,16 +31,12 @@ def points(field: str, value: ArrayLike, dim: int = 3) -> np.ndarray:
     return array
 
 
-def _scalar(field: str, value: float, allowed: str) -> float:
-    try:
-        return float(value)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInput(field, value, allowed) from exc
-
-
 def positive_scalar(field: str, value: float) -> float:
     """Return ``value`` as a finite float > 0."""
-    number = _scalar(field, value, "a finite number > 0")
+    try:
+        number = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(field, value, "a finite number > 0") from exc
     if not (number > 0.0 and math.isfinite(number)):
         raise InvalidInput(field, value, "a finite number > 0")
     return number
@@ -48,7 +44,10 @@ def positive_scalar(field: str, value: float) -> float:
 
 def nonnegative_scalar(field: str, value: float) -> float:
     """Return ``value`` as a finite float >= 0 (cheap: it runs on every modulation call)."""
-    number = _scalar(field, value, "a finite number >= 0")
+    try:
+        number = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(field, value, "a finite number >= 0") from exc
     if not (number >= 0.0 and math.isfinite(number)):
         raise InvalidInput(field, value, "a finite number >= 0")
     return number

@@ -32,8 +32,9 @@ NO_ROWS.flags.writeable = False
 def _joined(obstacles: Sequence[Obstacle]) -> np.ndarray:
     """The rows of snapshots known to be rwoa.Obstacle, joined as bytes: one C call.
 
-    Read-only, like every array of rows (one compiled specialization). Measured with
-    100 snapshots: 3.4 us, against 17 us for np.stack of the rows.
+    Read-only, like every array of rows (one compiled specialization). About 5 times
+    faster than np.stack of the rows: measured with 100 snapshots, back to back on the
+    loaded 2-core project machine, 22 us against 119 us; it runs every control step.
     """
     if not obstacles:
         return NO_ROWS
@@ -59,9 +60,11 @@ def obstacle_rows(obstacles: Iterable[Obstacle] | PackedObstacles) -> np.ndarray
     sequence of :class:`rwoa.Obstacle`) or of a :class:`PackedObstacles`."""
     if isinstance(obstacles, PackedObstacles):
         return obstacles.rows
-    if type(obstacles) is list or type(obstacles) is tuple:  # the control loop's case
-        if all([type(o) is Obstacle for o in obstacles]):
-            return _joined(obstacles)  # type: ignore[arg-type]
+    if isinstance(obstacles, (list, tuple)):  # the control loop's case: one pass
+        rows = [o.kernel_row for o in obstacles if isinstance(o, Obstacle)]
+        if rows and len(rows) == len(obstacles):
+            joined = b"".join(rows)  # type: ignore[arg-type]  # ndarrays are buffers
+            return np.frombuffer(joined).reshape(len(rows), _layout.ROW_SIZE)
     return _joined(_checked(obstacles))
 
 

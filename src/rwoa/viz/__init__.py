@@ -1,4 +1,7 @@
-"""Plots of episodes (matplotlib, headless)."""
+"""Plots (matplotlib, headless): episodes, method comparisons, suite reports, DS streamlines.
+
+All of rwoa's plotting lives here; the math modules never import matplotlib.
+"""
 
 from rwoa.viz.plots import (
     plot_clearance,
@@ -7,6 +10,8 @@ from rwoa.viz.plots import (
     plot_episode,
     plot_joint_velocities,
 )
+from rwoa.viz.streamlines import plot_streamlines
+from rwoa.viz.suite_plots import plot_suite
 
 __all__ = [
     "plot_clearance",
@@ -14,4 +19,6 @@ __all__ = [
     "plot_ee_position",
     "plot_episode",
     "plot_joint_velocities",
+    "plot_streamlines",
+    "plot_suite",
 ]

@@ -58,13 +58,13 @@ def _checked(obstacles: Iterable[Obstacle]) -> tuple[Obstacle, ...]:
 def obstacle_rows(obstacles: Iterable[Obstacle] | PackedObstacles) -> np.ndarray:
     """The compiled code's input: (N, ROW_SIZE) read-only rows of obstacle snapshots (a
     sequence of :class:`rwoa.Obstacle`) or of a :class:`PackedObstacles`."""
-    if isinstance(obstacles, PackedObstacles):
-        return obstacles.rows
-    if isinstance(obstacles, (list, tuple)):  # the control loop's case: one pass
+    if type(obstacles) is list or type(obstacles) is tuple:  # the control loop's: one pass
         rows = [o.kernel_row for o in obstacles if isinstance(o, Obstacle)]
         if rows and len(rows) == len(obstacles):
             joined = b"".join(rows)  # type: ignore[arg-type]  # ndarrays are buffers
             return np.frombuffer(joined).reshape(len(rows), _layout.ROW_SIZE)
+    if isinstance(obstacles, PackedObstacles):
+        return obstacles.rows
     return _joined(_checked(obstacles))
 
 

@@ -89,19 +89,6 @@ class ExactDistances:
                     )
         return found
 
-    def closest(
-        self, data: pin.Data, obstacles: Sequence[Obstacle], influence_distance: float
-    ) -> tuple[PairDistance | None, PairDistance | None]:
-        """The closest (body, EE) pairs within ``influence_distance`` [m], None where
-        there is none: the minima over :meth:`pairs`."""
-        closest: dict[str, PairDistance | None] = {BODY: None, EE: None}
-        portion_of = {shape.name: shape.portion for shape in self.shapes}
-        for pair in self.pairs(data, obstacles, influence_distance):
-            best = closest[portion_of[pair.geometry]]
-            if best is None or pair.distance < best.distance:
-                closest[portion_of[pair.geometry]] = pair
-        return closest[BODY], closest[EE]
-
     def minima(self, data: pin.Data, obstacles: Sequence[Obstacle]) -> dict[str, np.ndarray]:
         """Per portion, the minimum signed distance [m] to each obstacle, (N,) (inf where
         the portion has no shapes)."""

@@ -1,10 +1,23 @@
-"""The whole-body controller (Eq 23-28), its baselines and the peer methods."""
+"""The whole-body controller (Eq 23-28) composed with its strategies, against a
+brute-force reference of the step written here with numpy."""
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from rwoa import CallableDS, InvalidInput, LinearDS, Obstacle
-from rwoa.control import ControllerParams, make_controller
+from rwoa.control import (
+    AvoidanceStrategy,
+    Command,
+    ControllerParams,
+    DistanceNeeds,
+    WholeBodyController,
+    make_controller,
+)
+from rwoa.control.avoidance import NullSpaceAvoidance, TaskOnly
+from rwoa.control.limits import bounded
+from rwoa.methods import method, method_names, register_method, unregister_method
+from rwoa.modulation import modulated_velocity
 from rwoa.robot import load_robot
 
 Q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
@@ -166,7 +179,7 @@ def test_bad_input(panda, ds):
 
 
 def test_peer_parameters_are_validated():
-    from rwoa.control.peers import PotentialFieldParams, VelocityDamperParams
+    from rwoa.control.avoidance import PotentialFieldParams, VelocityDamperParams
 
     with pytest.raises(InvalidInput, match="gain"):
         PotentialFieldParams(gain=-1.0)
@@ -176,7 +189,229 @@ def test_peer_parameters_are_validated():
         VelocityDamperParams(stop_distance=0.3, influence_distance=0.2)
 
 
-# --- the compiled step (rwoa.control._step) against the numpy reference ------------------
+def test_every_registered_method_builds_and_steps(panda, ds):
+    assert method_names()[:5] == ("none", "ds", "rwoa", "apf", "neo")
+    elbow = panda.frame_pose(Q0, "panda_link4").position
+    obstacles = [Obstacle(center=elbow + [0.0, 0.0, 0.12], axes=[0.05] * 3)]
+    for name in method_names():
+        controller = make_controller(name, panda, ds)
+        entry = method(name)
+        assert controller.name == name and controller.robot is panda
+        assert (controller.modulate, controller.safety) == (entry.modulate, entry.safety)
+        assert isinstance(controller.strategy, AvoidanceStrategy)
+        dq = controller.step(Q0, 0.0, obstacles, 0.01)
+        assert dq.shape == (7,) and np.all(np.isfinite(dq))
+        assert controller.last is not None and controller.params == ControllerParams()
+        controller.reset()
+        assert controller.last is None
+    assert type(make_controller("rwoa", panda, ds).strategy) is NullSpaceAvoidance
+    assert type(make_controller("ds", panda, ds).strategy) is TaskOnly
+
+
+class Freeze:
+    """A user's strategy through public names only: stop every joint when anything is
+    within 0.3 m, else the task solution of the null-space strategy without a body."""
+
+    def __init__(self):
+        self.calls = 0
+        self.task_only = TaskOnly()
+
+    def distances(self, params):
+        return DistanceNeeds(0.3, pairs=True)
+
+    def command(self, robot, params, state, q, dt, obstacles, rows, x_dot):
+        self.calls += 1
+        assert rows.shape[0] == len(obstacles) and x_dot.shape == (6,)
+        near = min(state.pairs or (), key=lambda pair: pair.distance, default=None)
+        if near is None:
+            return self.task_only.command(robot, params, state, q, dt, obstacles, rows, x_dot)
+        limited = bounded(robot, params, q, np.zeros(robot.dof), dt)
+        return Command(limited.joint_velocity, limited.saturated, limited.scale, near, 0, 0, 0, 0)
+
+
+def test_a_user_strategy_plugs_in_by_composition_and_by_registry(panda, ds):
+    far = [Obstacle(center=[2.0, 2.0, 2.0], axes=[0.05] * 3)]
+    elbow = panda.frame_pose(Q0, "panda_link4").position
+    near = [Obstacle(center=elbow + [0.0, 0.0, 0.12], axes=[0.05] * 3)]
+    strategy = Freeze()
+    controller = WholeBodyController(panda, ds, strategy, modulate=True, safety=False)
+    plain = make_controller("ds", panda, ds)
+    np.testing.assert_array_equal(
+        controller.step(Q0, 0.0, far, 0.01), plain.step(Q0, 0.0, far, 0.01)
+    )
+    np.testing.assert_array_equal(controller.step(Q0, 0.01, near, 0.01), np.zeros(7))
+    assert controller.last.body is not None and controller.last.body.distance < 0.3
+    assert strategy.calls == 2
+    register_method("freeze", Freeze, modulate=False, safety=True, summary="test")
+    try:
+        assert method_names()[-1] == "freeze"
+        registered = make_controller("freeze", panda, ds)
+        assert type(registered.strategy) is Freeze and registered.safety
+        np.testing.assert_array_equal(registered.step(Q0, 0.0, near, 0.01), np.zeros(7))
+    finally:
+        unregister_method("freeze")
+    assert method_names() == ("none", "ds", "rwoa", "apf", "neo")
+    with pytest.raises(InvalidInput, match="name"):
+        make_controller("freeze", panda, ds)
+    with pytest.raises(InvalidInput, match="name"):
+        unregister_method("rwoa")
+    with pytest.raises(InvalidInput, match="name"):
+        register_method("rwoa", Freeze, modulate=True, safety=True)
+    with pytest.raises(InvalidInput, match="strategy"):
+        WholeBodyController(panda, ds, object(), modulate=True, safety=True)
+
+
+# --- the compiled step against a brute-force reference written here ---------------------
+
+
+def literal_pinv(jacobian, max_damping, threshold):
+    """Damped least squares through the SVD: J^# = V diag(s / (s^2 + lambda^2)) U^T,
+    lambda^2 = (1 - (s_min / threshold)^2) max_damping^2 below the threshold."""
+    u, s, vt = np.linalg.svd(jacobian, full_matrices=False)
+    s_min = s.min() if jacobian.shape[1] >= jacobian.shape[0] else 0.0  # rank < rows
+    lam2 = (1 - (s_min / threshold) ** 2) * max_damping**2 if s_min < threshold else 0.0
+    return vt.T @ np.diag(s / np.maximum(s**2 + lam2, 1e-12)) @ u.T, np.sqrt(lam2)
+
+
+def literal_eq23(jacobian, x_dot, body, v0, blend, p, free):
+    """Eq 23 over the joints in ``free``: J^# x_dot + delta_h (J_d0 N)^# (v0 - J_d0 J^# x_dot)."""
+    jacobian = jacobian[:, free]
+    pinv, damping = literal_pinv(jacobian, p.damping, p.singular_threshold)
+    task = pinv @ x_dot
+    null = np.zeros_like(task)
+    if body is not None and blend > 0:
+        j_d0 = body.normal @ body.jacobian[:, free]  # Eq 21
+        row = j_d0 @ (np.eye(len(task)) - pinv @ jacobian)  # J_d0 N, N of Eq 15
+        denominator = row @ row + p.nullspace_damping**2
+        if denominator >= 1e-12:
+            null = blend * (v0 - j_d0 @ task) / denominator * row
+    return task, null, damping
+
+
+def literal_blend(d, full, zero):
+    if d <= full:
+        return 1.0
+    return 0.0 if d >= zero else 0.5 * (1 + np.cos(np.pi * (d - full) / (zero - full)))
+
+
+def literal_step(controller, state, reference, goal, q, obstacles, dt):
+    """The whole step, literally: (dq, StepInfo fields as a dict, next reference)."""
+    p, robot = controller.params, controller.robot
+    xi_r = state.ee_position
+    error = reference - xi_r
+    if np.linalg.norm(error) > p.max_tracking_error:  # Eq 28's reference, re-anchored
+        reference = xi_r + error * p.max_tracking_error / np.linalg.norm(error)
+    f = controller.ds(reference)  # Eq 1
+    if p.max_ee_speed > 0 and np.linalg.norm(f) > p.max_ee_speed:
+        f = f * p.max_ee_speed / np.linalg.norm(f)
+    xi_dot = modulated_velocity(reference, f, obstacles) if controller.modulate and obstacles else f
+    omega = p.orientation_gain * Rotation.from_matrix(goal @ state.ee_rotation.T).as_rotvec()
+    if np.linalg.norm(omega) > p.max_ee_angular_speed:
+        omega = omega * p.max_ee_angular_speed / np.linalg.norm(omega)
+    safety = np.zeros(3)
+    if controller.safety and state.ee is not None:  # Eq 25
+        sigma = literal_blend(state.ee.distance, p.safety_distance, p.safety_influence_distance)
+        safety = sigma * p.safety_velocity * state.ee.normal
+    x_dot = np.r_[xi_dot + safety + p.position_gain * (reference - xi_r), omega]  # Eq 28
+
+    body = state.body if isinstance(controller.strategy, NullSpaceAvoidance) else None
+    blend = dv = v0 = 0.0
+    if body is not None:  # Eq 22, 24
+        d, d_m = body.distance, p.critical_distance
+        blend = literal_blend(d, d_m, p.influence_distance)
+        dv = (
+            0.0 if d >= d_m else p.max_delta_v if d <= 0 else min((d_m / d) ** 2 - 1, p.max_delta_v)
+        )
+        v0 = dv * p.nominal_velocity
+        if p.track_obstacle_velocity and blend > 0:
+            o = obstacles[body.obstacle_index]
+            material = o.linear_velocity + np.cross(
+                o.angular_velocity, body.point_on_obstacle - o.center
+            )
+            v0 += max(body.normal @ material, 0.0)
+        v0 = min(v0, p.max_critical_speed)
+    n, jacobian = robot.dof, state.ee_jacobian
+    task, null, damping = literal_eq23(jacobian, x_dot, body, v0, blend, p, np.ones(n, bool))
+    saturated = np.zeros(n, bool)
+    if p.joint_position_limits:  # saturate, re-solve with the free joints, repeat
+        buffer = p.position_limit_buffer
+        lo = np.minimum((robot.q_lower + buffer - q) / dt, 0)
+        hi = np.maximum((robot.q_upper - buffer - q) / dt, 0)
+        fixed = np.zeros(n)
+        for _ in range(n):
+            dq = task + null
+            violating = (dq < lo) | (dq > hi)
+            if not violating.any():
+                break
+            newly = violating & ~saturated
+            fixed[newly] = np.clip(dq[newly], lo[newly], hi[newly])
+            saturated |= violating
+            free = ~saturated
+            task, null = fixed.copy(), np.zeros(n)
+            if not free.any():
+                break
+            residual = x_dot - jacobian[:, saturated] @ fixed[saturated]
+            v0_free = v0
+            if body is not None:
+                v0_free = v0 - body.normal @ body.jacobian[:, saturated] @ fixed[saturated]
+            task[free], null[free], _ = literal_eq23(
+                jacobian, residual, body, v0_free, blend, p, free
+            )
+        dq = task + null
+        if ((dq < lo) | (dq > hi)).any():
+            task, null = np.clip(dq, lo, hi), np.zeros(n)
+    scale = 1.0
+    dq = task + null
+    if p.joint_velocity_limits:
+        if p.limit_mode == "uniform":
+            scale = min(1.0, 1 / np.max(np.abs(dq) / robot.dq_max))
+            dq = dq * scale
+        else:  # the task part scaled to fit, then the largest fraction of the rest
+            scale = min(1.0, 1 / np.max(np.abs(task) / robot.dq_max))
+            task = task * scale
+            fractions = [1.0]
+            for i in range(n):
+                if abs(null[i]) > 1e-12:
+                    fractions.append((np.sign(null[i]) * robot.dq_max[i] - task[i]) / null[i])
+            dq = task + np.clip(min(fractions), 0, 1) * null
+    info = dict(
+        reference=reference, task_velocity=x_dot, safety_velocity=safety, velocity_scale=scale,
+        saturated=saturated, delta_h=blend, delta_v=dv, v0=v0, damping=damping,
+    )  # fmt: skip
+    return dq, info, reference + (xi_dot + safety) * scale * dt
+
+
+def assert_matches_literal(controller, q, t, obstacles, dt):
+    """One controller step against :func:`literal_step` from the same reference."""
+    state = controller.robot.evaluate(
+        q, obstacles, max(controller.params.influence_distance,
+                          controller.params.safety_influence_distance),
+    )  # fmt: skip
+    if not controller.safety:
+        state = state._replace(ee=None)
+    if not isinstance(controller.strategy, NullSpaceAvoidance):
+        state = state._replace(body=None)
+    before = controller.reference
+    reference = state.ee_position.copy() if before is None else before.copy()
+    goal = controller.goal_rotation if controller.goal_rotation is not None else state.ee_rotation
+    dq = controller.step(q, t, obstacles, dt)
+    dq_literal, info, next_reference = literal_step(
+        controller, state, reference, goal, q, obstacles, dt
+    )
+    # to rounding: the SVD here and the compiled Jacobi eigensolver differ by ~1e-16
+    # relative, amplified by the conditioning of J near singularities and of the re-solve
+    # over few free joints (largest seen: 2.6e-9 (1 + |dq|), commands up to ~40 rad/s
+    # with the limits off)
+    np.testing.assert_allclose(dq, dq_literal, rtol=1e-8, atol=1e-8)
+    last = controller.last
+    for name, value in info.items():
+        np.testing.assert_allclose(getattr(last, name), value, rtol=1e-8, atol=1e-8, err_msg=name)
+    for name in ("velocity_scale", "delta_h", "delta_v", "v0", "damping"):
+        assert type(getattr(last, name)) is float, name
+    assert last.saturated.dtype == bool and last.saturated.shape == (7,)
+    np.testing.assert_allclose(controller.reference, next_reference, rtol=0, atol=1e-9)
+    return dq
+
 
 LINKS = ["panda_link2", "panda_link3", "panda_link4", "panda_link5", "panda_link6"]
 SUPERQUADRICS = [
@@ -256,33 +491,8 @@ def random_obstacles(robot, q, rng, count):
     return obstacles
 
 
-def assert_same_point(a, b):
-    assert (a is None) == (b is None)
-    if a is not None:
-        assert (a.link, a.geometry, a.obstacle_index) == (b.link, b.geometry, b.obstacle_index)
-        assert a.distance == pytest.approx(b.distance, abs=1e-12)
-        np.testing.assert_allclose(a.jacobian, b.jacobian, rtol=0, atol=1e-12)
-
-
-def assert_same_step(fused, reference, dq_fused, dq_reference):
-    """The command and every StepInfo field agree to 1e-9."""
-    f, r = fused.last, reference.last
-    assert set(f._fields) == set(r._fields)
-    np.testing.assert_allclose(dq_fused, dq_reference, rtol=0, atol=1e-9)
-    for name in ("ee_position", "reference", "task_velocity", "safety_velocity"):
-        np.testing.assert_allclose(getattr(f, name), getattr(r, name), rtol=0, atol=1e-9)
-    for name in ("velocity_scale", "delta_h", "delta_v", "v0", "damping"):
-        assert type(getattr(f, name)) is float
-        assert getattr(f, name) == pytest.approx(getattr(r, name), rel=0, abs=1e-9), name
-    assert f.saturated.dtype == bool and f.saturated.shape == (7,)
-    np.testing.assert_array_equal(f.saturated, r.saturated)
-    assert_same_point(f.ee, r.ee)
-    assert_same_point(f.body, r.body)
-    np.testing.assert_allclose(fused._reference, reference._reference, rtol=0, atol=1e-9)
-
-
 @pytest.mark.parametrize("kind", ["free", "near_limits", "singular"])
-def test_fused_step_matches_the_numpy_reference(panda, kind):
+def test_step_matches_the_literal_reference(panda, kind):
     rng = np.random.default_rng(["free", "near_limits", "singular"].index(kind))
     seen = dict.fromkeys(
         ["saturated", "re-solved", "body", "safety", "scaled", "reanchored", "inside"], 0
@@ -295,19 +505,14 @@ def test_fused_step_matches_the_numpy_reference(panda, kind):
         ds = LinearDS(target, rng.uniform(0.5, 4.0))
         name = str(rng.choice(["none", "ds", "rwoa", "rwoa"]))
         orientation = None if rng.random() < 0.5 else rng.normal(size=4)
-        fused, reference = (
-            make_controller(name, panda, ds, params, target_orientation=orientation, fused=fused)
-            for fused in (True, False)
-        )
+        controller = make_controller(name, panda, ds, params, target_orientation=orientation)
         dt = float(rng.choice([0.005, 0.01, 0.03]))
         for k in range(6):
             if k == 3:  # the arm was pushed: the reference is re-anchored
                 q = np.clip(q + rng.normal(scale=0.1, size=7), panda.q_lower, panda.q_upper)
-            dq = fused.step(q, k * dt, obstacles, dt)
-            dq_reference = reference.step(q, k * dt, obstacles, dt)
+            dq = assert_matches_literal(controller, q, k * dt, obstacles, dt)
             assert np.all(np.isfinite(dq))
-            assert_same_step(fused, reference, dq, dq_reference)
-            info = fused.last
+            info = controller.last
             seen["saturated"] += bool(info.saturated.any())
             seen["re-solved"] += bool(info.saturated.any() and not info.saturated.all())
             seen["body"] += info.delta_h > 0
@@ -324,23 +529,20 @@ def test_fused_step_matches_the_numpy_reference(panda, kind):
         assert seen["saturated"] > 20 and seen["re-solved"] > 20
 
 
-def test_fused_step_with_any_ds_and_priority_limits(panda):
+def test_step_with_any_ds_and_priority_limits(panda):
     """A DS that is not a LinearDS is called from Python. Priority mode with the task
     part scaled down and the null-space term on puts some joint at its velocity limit."""
     rng = np.random.default_rng(7)
     attractor = panda.ee_position(Q0) + np.array([0.1, 0.3, -0.2])
     wrapped = CallableDS(lambda x: -10.0 * (x - attractor) + 0.2 * np.sin(5 * x), attractor)
     params = ControllerParams(limit_mode="priority", max_ee_speed=0.0, max_tracking_error=0.02)
-    fused, reference = (
-        make_controller("rwoa", panda, wrapped, params, fused=fused) for fused in (True, False)
-    )
+    controller = make_controller("rwoa", panda, wrapped, params)
     elbow = panda.frame_pose(Q0, "panda_link4").position
     obstacles = [Obstacle(center=elbow + [0.0, 0.0, 0.12], axes=[0.05] * 3)]
     q, partial = Q0.copy(), 0
     for k in range(60):
-        dq = fused.step(q, k * 0.01, obstacles, 0.01)
-        assert_same_step(fused, reference, dq, reference.step(q, k * 0.01, obstacles, 0.01))
-        info = fused.last
+        dq = assert_matches_literal(controller, q, k * 0.01, obstacles, 0.01)
+        info = controller.last
         at_limit = np.abs(dq) >= panda.dq_max * (1 - 1e-12)
         if info.delta_h > 0 and info.velocity_scale < 1 and at_limit.any():
             partial += 1
@@ -348,7 +550,7 @@ def test_fused_step_with_any_ds_and_priority_limits(panda):
     assert partial > 5
 
 
-def test_fused_step_adds_the_approach_speed_of_a_spinning_obstacle(panda, ds):
+def test_step_adds_the_approach_speed_of_a_spinning_obstacle(panda, ds):
     """Between d_m and d_i delta_v = 0, so v0 is the approach speed of the obstacle's
     material point at the witness point, n0 . (v + w x (p - c)) (Eq 22 + tracking)."""
     elbow = panda.frame_pose(Q0, "panda_link4").position
@@ -358,50 +560,42 @@ def test_fused_step_adds_the_approach_speed_of_a_spinning_obstacle(panda, ds):
         linear_velocity=[0.0, 0.05, -0.2],
         angular_velocity=[1.5, -2.0, 0.5],
     )
-    fused, reference = (make_controller("rwoa", panda, ds, fused=fused) for fused in (True, False))
-    dq = fused.step(Q0, 0.0, [obstacle], 0.01)
-    assert_same_step(fused, reference, dq, reference.step(Q0, 0.0, [obstacle], 0.01))
-    body = fused.last.body
-    assert 0.1 < body.distance < 0.25 and fused.last.delta_v == 0.0
+    controller = make_controller("rwoa", panda, ds)
+    assert_matches_literal(controller, Q0, 0.0, [obstacle], 0.01)
+    body = controller.last.body
+    assert 0.1 < body.distance < 0.25 and controller.last.delta_v == 0.0
     offset = body.point_on_obstacle - obstacle.center
     approach = body.normal @ (
         obstacle.linear_velocity + np.cross(obstacle.angular_velocity, offset)
     )
     spin_part = body.normal @ np.cross(obstacle.angular_velocity, offset)
     assert approach > 0.0 and abs(spin_part) > 0.01  # the spin matters
-    assert fused.last.v0 == pytest.approx(approach, abs=1e-12)
+    assert controller.last.v0 == pytest.approx(approach, abs=1e-12)
 
 
-def test_fused_step_follows_replaced_parameters(panda, ds):
-    fused = make_controller("rwoa", panda, ds)
-    reference = make_controller("rwoa", panda, ds, fused=False)
-    fused.step(Q0, 0.0, [], 0.01)
-    reference.step(Q0, 0.0, [], 0.01)
-    slow = ControllerParams(max_ee_speed=0.05, position_gain=1.0)
-    fused.params = reference.params = slow
-    dq = fused.step(Q0, 0.01, [], 0.01)
-    assert_same_step(fused, reference, dq, reference.step(Q0, 0.01, [], 0.01))
-    assert np.linalg.norm(fused.last.task_velocity[:3]) < 0.1
-
-
-def test_fused_step_input_checks_and_layouts(panda, ds):
+def test_step_follows_replaced_parameters(panda, ds):
     controller = make_controller("rwoa", panda, ds)
-    reference = make_controller("rwoa", panda, ds, fused=False)
+    controller.step(Q0, 0.0, [], 0.01)
+    controller.params = ControllerParams(max_ee_speed=0.05, position_gain=1.0)
+    assert_matches_literal(controller, Q0, 0.01, [], 0.01)
+    assert np.linalg.norm(controller.last.task_velocity[:3]) < 0.1
+
+
+def test_step_input_checks_and_layouts(panda, ds):
+    controller = make_controller("rwoa", panda, ds)
+    expected = controller.step(Q0, 0.0, [], 1)
     # a list, a strided view and an integer dt give the same command as an array
     strided = np.zeros((7, 2))
     strided[:, 0] = Q0
     for q in (list(Q0), strided[:, 0]):
         controller.reset()
-        reference.reset()
-        dq = controller.step(q, 0.0, [], 1)
-        assert_same_step(controller, reference, dq, reference.step(Q0, 0.0, [], 1))
-    for fused in (True, False):
-        for velocity in (np.full(3, np.nan), np.zeros(2)):  # not a finite EE velocity
-            controller = make_controller("ds", panda, RawDS(velocity, ds.attractor), fused=fused)
-            with pytest.raises(InvalidInput, match="f_x"):
-                controller.step(Q0, 0.0, [], 0.01)
-        with pytest.raises(InvalidInput, match="obstacles"):
-            make_controller("ds", panda, ds, fused=fused).step(Q0, 0.0, ["a box"], 0.01)
+        np.testing.assert_array_equal(controller.step(q, 0.0, [], 1), expected)
+    for velocity in (np.full(3, np.nan), np.zeros(2)):  # not a finite EE velocity
+        controller = make_controller("ds", panda, RawDS(velocity, ds.attractor))
+        with pytest.raises(InvalidInput, match="f_x"):
+            controller.step(Q0, 0.0, [], 0.01)
+    with pytest.raises(InvalidInput, match="obstacles"):
+        make_controller("ds", panda, ds).step(Q0, 0.0, ["a box"], 0.01)
 
 
 class RawDS:
@@ -412,33 +606,3 @@ class RawDS:
 
     def __call__(self, x):
         return self.velocity
-
-
-def test_compiled_log_so3_matches_rotations():
-    from rwoa.control._step import log_so3 as compiled_log_so3
-    from rwoa.rotations import exp_so3, log_so3
-
-    rng = np.random.default_rng(3)
-    axes = rng.normal(size=(300, 3))
-    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
-    angles = np.concatenate(
-        [
-            rng.uniform(0, np.pi, 100),
-            rng.uniform(0, 1e-6, 50),  # the small-angle branch
-            np.pi - rng.uniform(0, 1e-2, 100),  # the branch near pi
-            np.full(50, np.pi),
-        ]
-    )
-    for axis, angle in zip(axes, angles, strict=True):
-        rotation = exp_so3(angle * axis)
-        np.testing.assert_allclose(
-            compiled_log_so3(rotation), log_so3(rotation), rtol=0, atol=1e-13
-        )
-    # exact half turns R = 2 u u^T - I: the axis comes from the symmetric part, and the
-    # axes below tie its diagonal, so the column chosen (the first on ties) sets the sign
-    for axis in ([1, 0, 0], [1, -1, 0], [1, 0, -1], [0, 1, -1], [1, -1, 1], [1, 1, 1]):
-        u = np.array(axis) / np.linalg.norm(axis)
-        rotation = 2 * np.outer(u, u) - np.eye(3)
-        expected = log_so3(rotation)
-        assert np.linalg.norm(expected) == pytest.approx(np.pi)
-        np.testing.assert_allclose(compiled_log_so3(rotation), expected, rtol=0, atol=1e-15)

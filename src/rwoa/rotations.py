@@ -1,6 +1,7 @@
 """Rotation helpers on plain arrays: quaternions (w, x, y, z), matrices, SO(3) exp/log.
 
-Pure numpy so that the control math does not depend on a kinematics backend.
+Pure numpy so that the control math does not depend on a kinematics backend;
+:func:`log_so3_array` is also compiled into the control step (one source).
 """
 
 from __future__ import annotations
@@ -56,7 +57,7 @@ def matrix_to_quat_wxyz(rotation: np.ndarray) -> np.ndarray:
     return q if q[0] >= 0 else -q
 
 
-def as_rotation_matrix(orientation) -> np.ndarray:
+def as_rotation_matrix(orientation: np.ndarray) -> np.ndarray:
     """Accept a quaternion ``(w, x, y, z)`` or a rotation matrix; return a matrix (3, 3).
 
     A matrix must be orthonormal with determinant +1 (to 1e-6).
@@ -89,32 +90,49 @@ def exp_so3(rotation_vector: np.ndarray) -> np.ndarray:
 
 
 def log_so3(rotation: np.ndarray) -> np.ndarray:
-    """Rotation matrix -> axis-angle vector [rad] with angle in [0, pi].
+    """Rotation matrix (3, 3) -> axis-angle vector (3,) [rad] with angle in [0, pi].
 
-    Plain float arithmetic (it runs every control step; a dozen numpy calls cost more
-    than the math).
+    Any array-like input; the arithmetic is :func:`log_so3_array`'s (compiled into the
+    control step as well, so both do the same float operations).
     """
-    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(rotation, float).tolist()
+    return log_so3_array(np.asarray(rotation, dtype=float))
+
+
+def log_so3_array(rotation: np.ndarray) -> np.ndarray:
+    """:func:`log_so3` of a float64 array (3, 3), in scalar arithmetic that numba
+    compiles (``rwoa.control.task`` does; the one source of the SO(3) log).
+
+    atan2 keeps full precision near 0 and pi, where arccos of the trace loses half the
+    digits. Near pi the antisymmetric part vanishes and the axis comes from the
+    symmetric part, ``(R + R^T) / 2 - cos(a) I = (1 - cos(a)) axis axis^T``: the column
+    of its largest diagonal entry (the first on ties).
+    """
+    m00, m01, m02 = rotation[0, 0], rotation[0, 1], rotation[0, 2]
+    m10, m11, m12 = rotation[1, 0], rotation[1, 1], rotation[1, 2]
+    m20, m21, m22 = rotation[2, 0], rotation[2, 1], rotation[2, 2]
     v0, v1, v2 = m21 - m12, m02 - m20, m10 - m01  # 2 sin(a) axis
     vee_norm = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
     cos_angle = (m00 + m11 + m22 - 1.0) / 2.0
-    # atan2 keeps full precision near 0 and pi, where arccos of the trace loses half the digits
     angle = math.atan2(0.5 * vee_norm, cos_angle)
+    out = np.empty(3)
     if angle < 1e-6:
-        return np.array([0.5 * v0, 0.5 * v1, 0.5 * v2])
+        out[0], out[1], out[2] = 0.5 * v0, 0.5 * v1, 0.5 * v2
+        return out
     if math.pi - angle < 1e-2:
-        # Near pi the antisymmetric part vanishes: take the axis from the symmetric part,
-        # (R + R^T) / 2 - cos(a) I = (1 - cos(a)) axis axis^T.
-        sym = [
-            [m00 - cos_angle, 0.5 * (m01 + m10), 0.5 * (m02 + m20)],
-            [0.5 * (m01 + m10), m11 - cos_angle, 0.5 * (m12 + m21)],
-            [0.5 * (m02 + m20), 0.5 * (m12 + m21), m22 - cos_angle],
-        ]
-        i = max(range(3), key=lambda k: sym[k][k])
-        a0, a1, a2 = sym[0][i], sym[1][i], sym[2][i]
+        s00, s11, s22 = m00 - cos_angle, m11 - cos_angle, m22 - cos_angle
+        s01, s02, s12 = 0.5 * (m01 + m10), 0.5 * (m02 + m20), 0.5 * (m12 + m21)
+        a0, a1, a2 = s00, s01, s02
+        if s11 > s00:
+            a0, a1, a2 = s01, s11, s12
+            if s22 > s11:
+                a0, a1, a2 = s02, s12, s22
+        elif s22 > s00:
+            a0, a1, a2 = s02, s12, s22
         norm = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
         sign = -1.0 if v0 * a0 + v1 * a1 + v2 * a2 < 0 else 1.0
         scale = sign * angle / norm
-        return np.array([scale * a0, scale * a1, scale * a2])
+        out[0], out[1], out[2] = scale * a0, scale * a1, scale * a2
+        return out
     scale = angle / vee_norm
-    return np.array([scale * v0, scale * v1, scale * v2])
+    out[0], out[1], out[2] = scale * v0, scale * v1, scale * v2
+    return out

@@ -11,13 +11,27 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple, Protocol
+
 import numpy as np
 
 from rwoa._numba import jit as _jit
+from rwoa.control.params import ControllerParams
+
+
+class RobotLimits(Protocol):
+    """The joint limits of a robot model (``rwoa.robot.RobotModel`` has them)."""
+
+    dof: int
+    q_lower: np.ndarray  # (n,) [rad]
+    q_upper: np.ndarray  # (n,) [rad]
+    dq_max: np.ndarray  # (n,) [rad/s]
 
 
 @_jit
-def position_bounds(q, q_lower, q_upper, buffer, dt):  # pragma: no cover - compiled
+def position_bounds(
+    q: np.ndarray, q_lower: np.ndarray, q_upper: np.ndarray, buffer: float, dt: float
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
     """Joint-velocity bounds (lo, hi) [rad/s] that keep ``q + dq dt`` inside the limits."""
     lo = np.minimum((q_lower + buffer - q) / dt, 0.0)
     hi = np.maximum((q_upper - buffer - q) / dt, 0.0)
@@ -25,13 +39,66 @@ def position_bounds(q, q_lower, q_upper, buffer, dt):  # pragma: no cover - comp
 
 
 @_jit
-def outside(dq, lo, hi):  # pragma: no cover - compiled
+def outside(dq: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:  # pragma: no cover
     """Mask of joints whose velocity is outside [lo, hi]."""
     return (dq < lo) | (dq > hi)
 
 
 @_jit
-def velocity_scale(dq, dq_max):  # pragma: no cover - compiled
+def velocity_scale(dq: np.ndarray, dq_max: np.ndarray) -> float:  # pragma: no cover - compiled
     """The largest factor ``s <= 1`` with ``|s dq_i| <= dq_max_i`` for every joint."""
     ratio = np.max(np.abs(dq) / dq_max)
     return 1.0 if ratio <= 1.0 else 1.0 / ratio
+
+
+@_jit
+def scale_to_limits(
+    task: np.ndarray, null: np.ndarray, dq_max: np.ndarray, enabled: bool, priority: bool
+) -> tuple[np.ndarray, float]:  # pragma: no cover - compiled
+    """Joint velocity limits on ``dq = task + null`` (n,) [rad/s]: ``(dq, task scale)``.
+
+    ``uniform`` (``priority`` false) scales the whole command by one factor;
+    ``priority`` scales the task part to fit, then adds the largest fraction of the
+    null-space part ``null`` that still fits. Nothing is scaled unless ``enabled``.
+    """
+    dq = task + null
+    if not enabled:
+        return dq, 1.0
+    if not priority:
+        scale = velocity_scale(dq, dq_max)
+        return dq * scale, scale
+    scale = velocity_scale(task, dq_max)
+    task = task * scale
+    fraction = 1.0  # the largest fraction of the null-space part that every joint allows
+    for i in range(null.shape[0]):
+        if null[i] > 1e-12:
+            fraction = min(fraction, (dq_max[i] - task[i]) / null[i])
+        elif null[i] < -1e-12:
+            fraction = min(fraction, (-dq_max[i] - task[i]) / null[i])
+    fraction = min(max(fraction, 0.0), 1.0)
+    return task + fraction * null, scale
+
+
+class Bounded(NamedTuple):
+    """A joint velocity within the limits."""
+
+    joint_velocity: np.ndarray  # (n,) [rad/s]
+    saturated: np.ndarray  # (n,) bool: joints clipped at a position bound
+    scale: float  # the velocity-limit factor applied [-]
+
+
+def bounded(
+    robot: RobotLimits, params: ControllerParams, q: np.ndarray, dq: np.ndarray, dt: float
+) -> Bounded:
+    """Clip ``dq`` (n,) [rad/s] to the position bounds of one period ``dt`` [s] at ``q``
+    (n,) [rad] and scale it for the velocity limits (uniformly): the limits of a strategy
+    that has no null-space part to re-solve (the peers)."""
+    saturated = np.zeros(robot.dof, dtype=bool)
+    if params.joint_position_limits:
+        lo, hi = position_bounds(q, robot.q_lower, robot.q_upper, params.position_limit_buffer, dt)
+        saturated = outside(dq, lo, hi)
+        dq = np.clip(dq, lo, hi)
+    dq, scale = scale_to_limits(
+        dq, np.zeros_like(dq), robot.dq_max, params.joint_velocity_limits, False
+    )
+    return Bounded(dq, saturated, scale)

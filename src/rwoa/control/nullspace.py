@@ -22,7 +22,7 @@ class DampedInverse(NamedTuple):
 
 
 @_jit
-def _symmetric_eigen(matrix):  # pragma: no cover - compiled
+def _symmetric_eigen(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
     """Eigenvalues (ascending) and eigenvectors (columns) of a small symmetric matrix by
     cyclic Jacobi rotations (Golub & Van Loan, Matrix Computations, 8.5): a few µs for
     6 x 6, where numba's LAPACK call costs several times more in copies and workspace."""
@@ -77,7 +77,9 @@ def _symmetric_eigen(matrix):  # pragma: no cover - compiled
 
 
 @_jit
-def _damped_pinv(jacobian, max_damping, threshold):  # pragma: no cover - compiled
+def _damped_pinv(
+    jacobian: np.ndarray, max_damping: float, threshold: float
+) -> tuple[np.ndarray, float, float]:  # pragma: no cover - compiled
     m, n = jacobian.shape
     gram = np.zeros((m, m))  # J J^T, by loops (a BLAS call costs more at this size)
     for i in range(m):
@@ -187,8 +189,15 @@ def nullspace_avoidance(
 
 @_jit
 def _nullspace_avoidance(
-    pinv, jacobian, q_dot_task, point_jacobian, normal, v0, blend, damping
-):  # pragma: no cover - compiled
+    pinv: np.ndarray,
+    jacobian: np.ndarray,
+    q_dot_task: np.ndarray,
+    point_jacobian: np.ndarray,
+    normal: np.ndarray,
+    v0: float,
+    blend: float,
+    damping: float,
+) -> np.ndarray:  # pragma: no cover - compiled
     if blend <= 0.0:
         return np.zeros_like(q_dot_task)
     n, m = pinv.shape

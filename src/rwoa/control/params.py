@@ -7,6 +7,9 @@ no values); ``docs/controller.md`` explains each choice.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from functools import cached_property
+
+import numpy as np
 
 from rwoa.errors import InvalidInput
 
@@ -96,6 +99,11 @@ class ControllerParams:
         if self.max_tracking_error <= 0:
             raise InvalidInput("max_tracking_error", self.max_tracking_error, "a number > 0")
 
+    @cached_property
+    def settings(self) -> np.ndarray:
+        """These parameters packed for compiled code (:func:`pack_settings`), once."""
+        return pack_settings(self)
+
     @classmethod
     def from_dict(cls, values: dict) -> ControllerParams:
         """Build from a mapping (a scenario's [controller] table); unknown keys raise."""
@@ -104,3 +112,51 @@ class ControllerParams:
             if key not in known:
                 raise InvalidInput(f"controller.{key}", values[key], f"one of {sorted(known)}")
         return cls(**values)
+
+
+SETTINGS_DTYPE = np.dtype(
+    [
+        ("critical_distance", np.float64),
+        ("influence_distance", np.float64),
+        ("nominal_velocity", np.float64),
+        ("max_delta_v", np.float64),
+        ("track_obstacle_velocity", np.bool_),
+        ("max_critical_speed", np.float64),
+        ("safety_velocity", np.float64),
+        ("safety_distance", np.float64),
+        ("safety_influence_distance", np.float64),
+        ("position_gain", np.float64),
+        ("orientation_gain", np.float64),
+        ("max_tracking_error", np.float64),
+        ("max_ee_speed", np.float64),
+        ("max_ee_angular_speed", np.float64),
+        ("damping", np.float64),
+        ("singular_threshold", np.float64),
+        ("nullspace_damping", np.float64),
+        ("joint_velocity_limits", np.bool_),
+        ("joint_position_limits", np.bool_),
+        ("priority", np.bool_),
+        ("position_limit_buffer", np.float64),
+    ]
+)
+"""The parameters as compiled code reads them: the fields of :class:`ControllerParams`
+by name (``limit_mode`` as the flag ``priority``).
+
+A one-element structured array, not a NamedTuple: numba types a NamedTuple argument in
+Python on every call, which cost 2.5-3.5 us per compiled call on this machine (a
+structured array: 0.5 us, like any array; measured with a 22-field NamedTuple against a
+22-field record, both read in a trivial kernel). The step makes two compiled calls, so
+a NamedTuple would add 5-7 us to a 37 us step."""
+
+
+def pack_settings(params: ControllerParams) -> np.ndarray:
+    """``params`` as a read-only (1,) array of :data:`SETTINGS_DTYPE`; kernels read
+    ``settings[0].critical_distance`` and so on."""
+    row = np.zeros(1, dtype=SETTINGS_DTYPE)
+    for name in SETTINGS_DTYPE.names or ():
+        if name == "priority":
+            row[name] = params.limit_mode == "priority"
+        else:
+            row[name] = getattr(params, name)
+    row.flags.writeable = False
+    return row

@@ -1,0 +1,330 @@
+"""The paper's body avoidance through the null space of the EE task (Eq 15-24), and the
+plain task-only solve, compiled (numba).
+
+:func:`command` is Eq 22-24 at the body's critical point, Eq 23 with damped inverses
+(the kernels of :mod:`rwoa.control.nullspace`), then the joint limits: position-limit
+saturation with a re-solve over the free joints (after Flacco, De Luca & Khatib 2012)
+and velocity scaling (``uniform`` or ``priority``, :mod:`rwoa.control.limits`).
+Without a critical point (``body_on`` false) it is the task-only solve ``J^# x_dot``
+with the same limits: :class:`TaskOnly`, the strategy of the ``none`` and ``ds``
+methods.
+
+numba's disk cache is invalidated by changes to this file only: at import,
+:func:`rwoa._numba.drop_stale_cache` deletes it when a source it calls into changes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from rwoa import _layout
+from rwoa._layout import ANGULAR_VELOCITY, CENTER, LINEAR_VELOCITY
+from rwoa._numba import drop_stale_cache, jit
+from rwoa.control import limits, nullspace
+from rwoa.control.limits import outside, position_bounds, scale_to_limits
+from rwoa.control.nullspace import (
+    _damped_pinv,
+    _nullspace_avoidance,
+    cosine_blend,
+    delta_v,
+)
+from rwoa.control.params import ControllerParams
+from rwoa.control.strategy import Command, DistanceNeeds
+from rwoa.obstacles import Obstacle
+
+if TYPE_CHECKING:
+    from rwoa.robot.model import KinematicState, RobotModel
+
+# numba twins of the Python scalar rules (one source, so the same arithmetic)
+_cosine_blend = jit(cosine_blend)
+_delta_v = jit(delta_v)
+
+NO_VECTOR = np.zeros(3)
+"""(3,) placeholder for an absent critical point's vectors, never read (writable, like
+the arrays it stands for: one compiled specialization)."""
+NO_JACOBIAN = np.zeros((3, 0))
+"""Point Jacobian of an absent critical point, never read."""
+
+
+@jit
+def _columns(matrix: np.ndarray, mask: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """``matrix[:, mask]`` as a C-contiguous copy."""
+    count = 0
+    for j in range(mask.shape[0]):
+        if mask[j]:
+            count += 1
+    out = np.empty((matrix.shape[0], count))
+    k = 0
+    for j in range(mask.shape[0]):
+        if mask[j]:
+            for i in range(matrix.shape[0]):
+                out[i, k] = matrix[i, j]
+            k += 1
+    return out
+
+
+@jit
+def _entries(vector: np.ndarray, mask: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """``vector[mask]`` (a copy)."""
+    return _columns(vector.reshape(1, vector.shape[0]), mask)[0]
+
+
+@jit
+def _solve(
+    jacobian: np.ndarray,
+    x_dot: np.ndarray,
+    body_on: bool,
+    normal: np.ndarray,
+    point_jacobian: np.ndarray,
+    v0: float,
+    blend: float,
+    s: np.record,
+) -> tuple[np.ndarray, np.ndarray, float]:  # pragma: no cover - compiled
+    """Eq 23 on ``jacobian`` (6, k): the task part ``J^# x_dot`` (k,), the homogeneous
+    part (k,) and the damping of ``J^#``; ``s`` is the settings record."""
+    pinv, damping, _ = _damped_pinv(jacobian, s.damping, s.singular_threshold)
+    task = np.zeros(pinv.shape[0])  # pinv @ x_dot by loops (a BLAS call costs more here)
+    for i in range(pinv.shape[0]):
+        for j in range(pinv.shape[1]):
+            task[i] += pinv[i, j] * x_dot[j]
+    if not body_on or blend <= 0.0:
+        return task, np.zeros_like(task), damping
+    null = _nullspace_avoidance(
+        pinv, jacobian, task, point_jacobian, normal, v0, blend, s.nullspace_damping
+    )
+    return task, null, damping
+
+
+@jit
+def _saturate(
+    q: np.ndarray,
+    q_lower: np.ndarray,
+    q_upper: np.ndarray,
+    dt: float,
+    task: np.ndarray,
+    null: np.ndarray,
+    jacobian: np.ndarray,
+    x_dot: np.ndarray,
+    body_on: bool,
+    normal: np.ndarray,
+    point_jacobian: np.ndarray,
+    v0: float,
+    blend: float,
+    s: np.record,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """Saturate joints that would cross a position bound and re-solve with the others:
+    (task, null, saturated mask), saturated joints carry their bound in the task part."""
+    n = q.shape[0]
+    lo, hi = position_bounds(q, q_lower, q_upper, s.position_limit_buffer, dt)
+    saturated = np.zeros(n, dtype=np.bool_)
+    if not outside(task + null, lo, hi).any():  # the common case: nothing to saturate
+        return task, null, saturated
+    fixed = np.zeros(n)
+    for _ in range(n):
+        dq = task + null
+        violating = outside(dq, lo, hi)
+        if not violating.any():
+            break
+        for i in range(n):
+            if violating[i] and not saturated[i]:
+                fixed[i] = min(max(dq[i], lo[i]), hi[i])
+        saturated |= violating
+        free = ~saturated
+        task, null = fixed.copy(), np.zeros(n)
+        if not free.any():
+            break
+        fixed_saturated = _entries(fixed, saturated)
+        residual = x_dot - _columns(jacobian, saturated) @ fixed_saturated
+        v0_free = v0
+        if body_on:
+            v0_free = v0 - normal @ (_columns(point_jacobian, saturated) @ fixed_saturated)
+        free_point_jacobian = _columns(point_jacobian, free) if body_on else point_jacobian
+        task_free, null_free, _ = _solve(
+            _columns(jacobian, free), residual, body_on, normal, free_point_jacobian,
+            v0_free, blend, s,
+        )  # fmt: skip
+        k = 0
+        for i in range(n):
+            if free[i]:
+                task[i] = task_free[k]
+                null[i] = null_free[k]
+                k += 1
+    # scaling toward zero keeps every joint inside [lo, hi] (both contain 0)
+    dq = task + null
+    if outside(dq, lo, hi).any():
+        for i in range(n):
+            dq[i] = min(max(dq[i], lo[i]), hi[i])
+        task, null = dq, np.zeros(n)
+    return task, null, saturated
+
+
+@jit
+def approach_speed(
+    obstacles: np.ndarray, k: int, point_on_obstacle: np.ndarray, normal: np.ndarray
+) -> float:  # pragma: no cover - compiled
+    """Speed [m/s] of obstacle ``k``'s material point at the witness point toward the
+    robot along n0: ``n0 . (v + w x (p - c))`` (the obstacle's kernel row)."""
+    r0 = point_on_obstacle[0] - obstacles[k, CENTER]
+    r1 = point_on_obstacle[1] - obstacles[k, CENTER + 1]
+    r2 = point_on_obstacle[2] - obstacles[k, CENTER + 2]
+    v0 = obstacles[k, LINEAR_VELOCITY]
+    v1 = obstacles[k, LINEAR_VELOCITY + 1]
+    v2 = obstacles[k, LINEAR_VELOCITY + 2]
+    w0 = obstacles[k, ANGULAR_VELOCITY]
+    w1 = obstacles[k, ANGULAR_VELOCITY + 1]
+    w2 = obstacles[k, ANGULAR_VELOCITY + 2]
+    return (
+        normal[0] * (v0 + w1 * r2 - w2 * r1)
+        + normal[1] * (v1 + w2 * r0 - w0 * r2)
+        + normal[2] * (v2 + w0 * r1 - w1 * r0)
+    )
+
+
+@jit
+def command(
+    q: np.ndarray,
+    dt: float,
+    q_lower: np.ndarray,
+    q_upper: np.ndarray,
+    dq_max: np.ndarray,
+    ee_jacobian: np.ndarray,
+    x_dot: np.ndarray,
+    body_on: bool,
+    body_distance: float,
+    body_normal: np.ndarray,
+    body_jacobian: np.ndarray,
+    body_point_on_obstacle: np.ndarray,
+    body_obstacle: int,
+    obstacles: np.ndarray,
+    settings: np.ndarray,
+    dq: np.ndarray,
+    saturated: np.ndarray,
+) -> tuple[float, float, float, float, float]:  # pragma: no cover - compiled
+    """Joint velocities for the task velocity ``x_dot`` (6,) (Eq 22-24, 23 and limits).
+
+    Args:
+        q: Joint positions (n,) [rad]; ``dt`` the control period [s]; ``q_lower``,
+            ``q_upper`` (n,) [rad], ``dq_max`` (n,) [rad/s] the robot's limits.
+        ee_jacobian: J (6, n), world-aligned at the EE point.
+        body_on: the body's critical point (``body_distance`` [m], ``body_normal``
+            (3,), ``body_jacobian`` J_0 (3, n), ``body_point_on_obstacle`` (3,) [m],
+            row ``body_obstacle`` of ``obstacles`` (N, ROW_SIZE)) drives the null-space
+            term; otherwise the task-only solve.
+        settings: ``rwoa.control.params.pack_settings`` of the controller parameters.
+        dq: (n,) float64, written: the joint velocity [rad/s].
+        saturated: (n,) bool, written: the joints saturated at a position bound.
+            (Written in place: returning the two arrays costs 0.7 us more per call.)
+
+    Returns:
+        ``(scale, delta_h, delta_v, v0, damping)``: the velocity scale (of the task
+        part in priority mode), Eq 24, Eq 22, Eq 22's v0 (+ approach speed) [m/s] and
+        the damping of J^#.
+    """
+    s = settings[0]
+    jacobian = np.ascontiguousarray(ee_jacobian)
+
+    # Eq 22 and 24 at the body's critical point
+    blend = dv = v0 = 0.0
+    if body_on:
+        blend = _cosine_blend(body_distance, s.critical_distance, s.influence_distance)
+        dv = _delta_v(body_distance, s.critical_distance, s.max_delta_v)
+        v0 = dv * s.nominal_velocity
+        if s.track_obstacle_velocity and blend > 0.0:
+            approach = approach_speed(obstacles, body_obstacle, body_point_on_obstacle, body_normal)
+            v0 += max(approach, 0.0)
+        v0 = min(v0, s.max_critical_speed)
+    point_jacobian = np.ascontiguousarray(body_jacobian)
+
+    # Eq 23, then the joint limits
+    task, null, damping = _solve(
+        jacobian, x_dot, body_on, body_normal, point_jacobian, v0, blend, s
+    )
+    saturated[:] = False
+    if s.joint_position_limits:
+        task, null, mask = _saturate(
+            q, q_lower, q_upper, dt, task, null, jacobian, x_dot, body_on, body_normal,
+            point_jacobian, v0, blend, s,
+        )  # fmt: skip
+        saturated[:] = mask
+    dq[:], scale = scale_to_limits(task, null, dq_max, s.joint_velocity_limits, s.priority)
+    return scale, blend, dv, v0, damping
+
+
+class NullSpaceAvoidance:
+    """The paper's body avoidance (Eq 15-24): the body's critical point C0 is pushed
+    along n0 at v0 (Eq 22) through the null space of the EE task, blended in by
+    delta_h (Eq 24), with damped inverses and the joint limits."""
+
+    def distances(self, params: ControllerParams) -> DistanceNeeds:
+        """The critical points within d_i (``influence_distance``)."""
+        return DistanceNeeds(params.influence_distance, pairs=False)
+
+    def command(
+        self,
+        robot: RobotModel,
+        params: ControllerParams,
+        state: KinematicState,
+        q: np.ndarray,
+        dt: float,
+        obstacles: Sequence[Obstacle],
+        rows: np.ndarray,
+        x_dot: np.ndarray,
+    ) -> Command:
+        """Eq 23 at the body's critical point ``state.body`` (task only without one)."""
+        body = state.body
+        if body is None:
+            return _task_only(robot, params, state, q, dt, rows, x_dot)
+        dq, saturated = np.empty(robot.dof), np.empty(robot.dof, dtype=np.bool_)
+        scale, delta_h, delta_v_, v0, damping = command(
+            q, dt, robot.q_lower, robot.q_upper, robot.dq_max, state.ee_jacobian, x_dot,
+            True, body.distance, body.normal, body.jacobian, body.point_on_obstacle,
+            body.obstacle_index, rows, params.settings, dq, saturated,
+        )  # fmt: skip
+        return Command(dq, saturated, scale, body, delta_h, delta_v_, v0, damping)
+
+
+class TaskOnly:
+    """No body avoidance: ``J^# x_dot`` with a damped inverse and the joint limits (the
+    ``none`` and ``ds`` methods; avoidance, if any, is in the task velocity)."""
+
+    def distances(self, params: ControllerParams) -> DistanceNeeds:
+        """No distances."""
+        return DistanceNeeds(0.0, pairs=False)
+
+    def command(
+        self,
+        robot: RobotModel,
+        params: ControllerParams,
+        state: KinematicState,
+        q: np.ndarray,
+        dt: float,
+        obstacles: Sequence[Obstacle],
+        rows: np.ndarray,
+        x_dot: np.ndarray,
+    ) -> Command:
+        """Eq 23 without its homogeneous term."""
+        return _task_only(robot, params, state, q, dt, rows, x_dot)
+
+
+def _task_only(
+    robot: RobotModel,
+    params: ControllerParams,
+    state: KinematicState,
+    q: np.ndarray,
+    dt: float,
+    rows: np.ndarray,
+    x_dot: np.ndarray,
+) -> Command:
+    """:func:`command` without a critical point."""
+    dq, saturated = np.empty(robot.dof), np.empty(robot.dof, dtype=np.bool_)
+    scale, delta_h, delta_v_, v0, damping = command(
+        q, dt, robot.q_lower, robot.q_upper, robot.dq_max, state.ee_jacobian, x_dot,
+        False, 0.0, NO_VECTOR, NO_JACOBIAN, NO_VECTOR, 0, rows, params.settings, dq, saturated,
+    )  # fmt: skip
+    return Command(dq, saturated, scale, None, delta_h, delta_v_, v0, damping)
+
+
+drop_stale_cache(__file__, command, (_layout, limits, nullspace))

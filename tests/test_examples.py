@@ -70,6 +70,14 @@ def _check_panda_trajectory_npz(stdout: str, out: Path) -> None:
     assert ": agree" in stdout
 
 
+def _check_custom_strategy(stdout: str, out: Path) -> None:
+    factors = [float(f) for f in re.findall(r"speed factor ([\d.]+)", stdout)]
+    assert factors[0] == 1.0 and min(factors) < 0.5, stdout  # the user's strategy brakes
+    assert factors == sorted(factors, reverse=True)  # harder as the obstacle comes closer
+    clearance = float(re.search(r"smallest clearance (-?[\d.]+) m", stdout).group(1))
+    assert clearance > 0.0
+
+
 CASES: dict[str, Case] = {
     "lasa_seds": Case(
         (
@@ -88,6 +96,7 @@ CASES: dict[str, Case] = {
     "panda_moving_obstacle": Case((), _check_panda_moving_obstacle),
     "xarm7_urdf": Case((), _check_xarm7_urdf),
     "panda_trajectory_npz": Case((), _check_panda_trajectory_npz),
+    "custom_strategy": Case((), _check_custom_strategy),
 }
 
 DISCOVERED = sorted(p.stem for p in EXAMPLES.glob("*.py"))

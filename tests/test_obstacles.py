@@ -423,6 +423,7 @@ def test_kernel_row_holds_the_parameters_in_the_kernels_layout():
     np.testing.assert_array_equal(row[k.POWERS : k.POWERS + 3], obstacle.powers)
     assert row[k.REACTIVITY] == 1.7
     assert row[k.SMOOTHING] == 0.4
+    np.testing.assert_array_equal(row[k.TRUE_AXES : k.TRUE_AXES + 3], obstacle.axes)
 
 
 def test_with_pose_matches_a_validated_snapshot():

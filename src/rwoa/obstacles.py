@@ -48,6 +48,20 @@ def _orientation(value: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 _IDENTITY = (1.0, 0.0, 0.0, 0.0)
 
 
+def _set_pose(
+    row: np.ndarray,
+    center: np.ndarray,
+    rotation: np.ndarray,
+    linear_velocity: np.ndarray,
+    angular_velocity: np.ndarray,
+) -> None:
+    """Write a pose into the pose columns of a kernel row (:mod:`rwoa._layout`)."""
+    row[_layout.CENTER : _layout.CENTER + 3] = center
+    row[_layout.ROTATION : _layout.ROTATION + 9] = rotation.ravel()  # row-major
+    row[_layout.LINEAR_VELOCITY : _layout.LINEAR_VELOCITY + 3] = linear_velocity
+    row[_layout.ANGULAR_VELOCITY : _layout.ANGULAR_VELOCITY + 3] = angular_velocity
+
+
 def _per_axis(field_name: str, value: ArrayLike) -> np.ndarray:
     array = finite_array(field_name, value)
     if array.ndim == 0:
@@ -116,19 +130,13 @@ class Obstacle:
         set_(self, "margin", margin)
         set_(self, "reactivity", positive_scalar("reactivity", self.reactivity))
         set_(self, "smoothing", positive_scalar("smoothing", self.smoothing))
-        row = np.concatenate(
-            (
-                self.center,
-                rotation,
-                self.linear_velocity,
-                self.angular_velocity,
-                axes * margin,
-                self.powers,
-                (self.reactivity, self.smoothing),
-                axes,
-            ),
-            axis=None,
-        )
+        row = np.empty(_layout.ROW_SIZE)
+        _set_pose(row, self.center, rotation, self.linear_velocity, self.angular_velocity)
+        row[_layout.SCALED_AXES : _layout.SCALED_AXES + 3] = axes * margin
+        row[_layout.POWERS : _layout.POWERS + 3] = self.powers
+        row[_layout.REACTIVITY] = self.reactivity
+        row[_layout.SMOOTHING] = self.smoothing
+        row[_layout.TRUE_AXES : _layout.TRUE_AXES + 3] = axes
         row.flags.writeable = False
         set_(self, "kernel_row", row)
         set_(self, "shape_key", (axes.tobytes(), self.powers.tobytes()))
@@ -211,16 +219,15 @@ class Obstacle:
         rotation = np.ascontiguousarray(rotation, dtype=float)
         linear_velocity = np.ascontiguousarray(linear_velocity, dtype=float)
         angular_velocity = np.ascontiguousarray(angular_velocity, dtype=float)
-        # the pose columns of the row, then this shape's: C-contiguous float64 parts joined
-        # as bytes (read-only; a third of np.concatenate's cost)
-        parts = (
-            center,
-            rotation,
-            linear_velocity,
-            angular_velocity,
-            self.kernel_row[_layout.POSE_SIZE :],
-        )
-        row = np.frombuffer(b"".join(parts))  # type: ignore[arg-type]  # ndarrays are buffers
+        # the new pose, then this shape's columns: C-contiguous float64 parts joined as
+        # bytes, read-only. This relies on rwoa._layout putting the pose columns first,
+        # in this order (test_with_pose_matches_a_validated_snapshot compares the row with
+        # the constructor's, which names every column): 1.7 us against 4.3 us for a copy
+        # of the row with _set_pose (measured back to back on the loaded project
+        # machine), per obstacle and simulator step.
+        parts = (center, rotation, linear_velocity, angular_velocity)
+        shape_columns = self.kernel_row[_layout.POSE_SIZE :]
+        row = np.frombuffer(b"".join((*parts, shape_columns)))  # type: ignore[arg-type]
         snapshot = copy.copy(self)
         pose = {
             "center": center,

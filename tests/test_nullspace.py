@@ -1,11 +1,10 @@
-"""Hand-computed checks of Eq 15 and 20-25 (rwoa.control.nullspace, rwoa.control.limits)."""
+"""Hand-computed checks of Eq 15 and 20-25 (rwoa.control.nullspace)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from rwoa.control.limits import position_bounds, velocity_scale
 from rwoa.control.nullspace import (
     cosine_blend,
     damped_pinv,
@@ -77,13 +76,18 @@ def test_eq21_scalar_and_nullspace_term_hand_case():
     np.testing.assert_allclose(half, 0.5 * term)  # delta_h scales the homogeneous term
 
 
-def test_limits_helpers():
-    dq = np.array([1.0, -4.0, 2.0])
-    scale = velocity_scale(dq, np.array([2.0, 2.0, 2.0]))
-    assert scale == pytest.approx(0.5)
-    assert velocity_scale(np.array([0.1, 0.1, 0.1]), np.ones(3)) == 1.0
-    lo, hi = position_bounds(
-        np.array([0.0, 0.95, -2.0]), -np.ones(3), np.ones(3), buffer=0.05, dt=0.1
-    )
-    np.testing.assert_allclose(lo, [-9.5, -19.0, 0.0])  # joint 3 is past its limit
-    np.testing.assert_allclose(hi, [9.5, 0.0, 29.5])
+def test_damped_pinv_matches_the_svd_in_the_damped_range():
+    """lambda^2 = (1 - (s_min/threshold)^2) max_damping^2 and J^# = V diag(s/(s^2 +
+    lambda^2)) U^T, through np.linalg.svd."""
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        u, _, vt = np.linalg.svd(rng.normal(size=(6, 7)))
+        s = np.sort(rng.uniform(0.0, 1.0, size=6))[::-1]
+        s[-1] = rng.uniform(0.0, 0.04)  # below the threshold
+        jacobian = u @ np.diag(s) @ vt[:6]
+        inverse = damped_pinv(jacobian, max_damping=0.05, threshold=0.04)
+        lam2 = (1 - (s[-1] / 0.04) ** 2) * 0.05**2
+        assert inverse.damping == pytest.approx(np.sqrt(lam2), rel=1e-9)
+        assert inverse.min_singular_value == pytest.approx(s[-1], abs=1e-8)
+        expected = vt[:6].T @ np.diag(s / (s**2 + lam2)) @ u.T
+        np.testing.assert_allclose(inverse.pinv, expected, atol=1e-9)

@@ -18,7 +18,7 @@ from rwoa.control.avoidance import NullSpaceAvoidance, TaskOnly
 from rwoa.control.limits import bounded
 from rwoa.methods import method, method_names, register_method, unregister_method
 from rwoa.modulation import modulated_velocity
-from rwoa.robot import load_robot
+from rwoa.robot import CriticalPoint, KinematicState, RobotModel, load_robot
 
 Q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
 
@@ -29,18 +29,25 @@ def panda():
 
 
 @pytest.fixture(scope="module")
-def ds(panda):
+def ds(panda: RobotModel):
     return LinearDS(panda.ee_position(Q0) + np.array([0.05, 0.25, -0.1]), 1.5)
 
 
-def integrate(robot, controller, q, obstacles=(), steps=400, dt=0.01):
+def integrate(
+    robot: RobotModel,
+    controller: WholeBodyController,
+    q: np.ndarray,
+    obstacles: list[Obstacle] = (),
+    steps: int = 400,
+    dt: float = 0.01,
+):
     controller.reset()
     for k in range(steps):
         q = q + controller.step(q, k * dt, list(obstacles), dt) * dt
     return q
 
 
-def test_without_obstacles_all_three_give_the_same_command(panda, ds):
+def test_without_obstacles_all_three_give_the_same_command(panda: RobotModel, ds: LinearDS):
     commands = [
         make_controller(name, panda, ds).step(Q0, 0.0, [], 0.01) for name in ("none", "ds", "rwoa")
     ]
@@ -50,7 +57,7 @@ def test_without_obstacles_all_three_give_the_same_command(panda, ds):
 
 
 @pytest.mark.parametrize("name", ["none", "ds", "rwoa"])
-def test_converges_to_target_pose_without_obstacles(panda, ds, name):
+def test_converges_to_target_pose_without_obstacles(panda: RobotModel, ds: LinearDS, name: str):
     controller = make_controller(name, panda, ds)
     q = integrate(panda, controller, Q0.copy(), steps=600)
     pose0, pose = panda.ee_pose(Q0), panda.ee_pose(q)
@@ -59,7 +66,9 @@ def test_converges_to_target_pose_without_obstacles(panda, ds, name):
     assert angle < np.deg2rad(0.5)  # the initial orientation is kept
 
 
-def test_body_obstacle_rwoa_keeps_ee_twist_and_increases_body_clearance(panda, ds):
+def test_body_obstacle_rwoa_keeps_ee_twist_and_increases_body_clearance(
+    panda: RobotModel, ds: LinearDS
+):
     # A pose whose self-motion moves the elbow well, and an obstacle 3 cm from the elbow
     # on the side the self-motion can move away from; the EE is far from it.
     q = np.array([-0.6, 0.4, 0.6, -1.9, -0.3, 2.0, 0.785])
@@ -94,7 +103,9 @@ def _stretched():
 
 @pytest.mark.parametrize("name", ["none", "ds", "rwoa", "apf", "neo"])
 @pytest.mark.parametrize("case", ["singular", "enveloping_ee", "coincident_link", "empty"])
-def test_never_nan_and_never_exceeds_velocity_limits(panda, ds, name, case):
+def test_never_nan_and_never_exceeds_velocity_limits(
+    panda: RobotModel, ds: LinearDS, name: str, case: str
+):
     q = Q0.copy()
     obstacles = []
     if case == "singular":
@@ -114,7 +125,7 @@ def test_never_nan_and_never_exceeds_velocity_limits(panda, ds, name, case):
         q = q_next
 
 
-def test_position_limits_are_never_crossed(panda):
+def test_position_limits_are_never_crossed(panda: RobotModel):
     # Joint 1 starts 0.05 rad below its upper limit; the target lies further around the
     # base, so the task pushes joint 1 past its limit unless it is saturated.
     q = Q0.copy()
@@ -135,7 +146,7 @@ def test_position_limits_are_never_crossed(panda):
     assert q[0] == pytest.approx(upper[0], abs=1e-6)
 
 
-def test_priority_mode_keeps_the_task_scale(panda, ds):
+def test_priority_mode_keeps_the_task_scale(panda: RobotModel, ds: LinearDS):
     elbow = panda.frame_pose(Q0, "panda_link4").position
     obstacle = Obstacle(center=elbow + np.array([0.0, 0.0, 0.16]), axes=[0.05] * 3)
     params = ControllerParams(limit_mode="priority")
@@ -149,7 +160,7 @@ def test_priority_mode_keeps_the_task_scale(panda, ds):
     )
 
 
-def test_reference_is_reanchored_when_tracking_error_grows(panda, ds):
+def test_reference_is_reanchored_when_tracking_error_grows(panda: RobotModel, ds: LinearDS):
     controller = make_controller("rwoa", panda, ds)
     controller.step(Q0, 0.0, [], 0.01)
     q_far = Q0 + np.array([0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # the arm was pushed away
@@ -158,7 +169,7 @@ def test_reference_is_reanchored_when_tracking_error_grows(panda, ds):
     assert np.linalg.norm(error) <= controller.params.max_tracking_error + 1e-12
 
 
-def test_bad_input(panda, ds):
+def test_bad_input(panda: RobotModel, ds: LinearDS):
     with pytest.raises(InvalidInput, match="name"):
         make_controller("fast", panda, ds)
     controller = make_controller("rwoa", panda, ds)
@@ -189,7 +200,7 @@ def test_peer_parameters_are_validated():
         VelocityDamperParams(stop_distance=0.3, influence_distance=0.2)
 
 
-def test_every_registered_method_builds_and_steps(panda, ds):
+def test_every_registered_method_builds_and_steps(panda: RobotModel, ds: LinearDS):
     assert method_names()[:5] == ("none", "ds", "rwoa", "apf", "neo")
     elbow = panda.frame_pose(Q0, "panda_link4").position
     obstacles = [Obstacle(center=elbow + [0.0, 0.0, 0.12], axes=[0.05] * 3)]
@@ -216,10 +227,20 @@ class Freeze:
         self.calls = 0
         self.task_only = TaskOnly()
 
-    def distances(self, params):
+    def distances(self, params: ControllerParams):
         return DistanceNeeds(0.3, pairs=True)
 
-    def command(self, robot, params, state, q, dt, obstacles, rows, x_dot):
+    def command(
+        self,
+        robot: RobotModel,
+        params: ControllerParams,
+        state: KinematicState,
+        q: np.ndarray,
+        dt: float,
+        obstacles: list[Obstacle],
+        rows: np.ndarray,
+        x_dot: np.ndarray,
+    ):
         self.calls += 1
         assert rows.shape[0] == len(obstacles) and x_dot.shape == (6,)
         near = min(state.pairs or (), key=lambda pair: pair.distance, default=None)
@@ -229,7 +250,7 @@ class Freeze:
         return Command(limited.joint_velocity, limited.saturated, limited.scale, near, 0, 0, 0, 0)
 
 
-def test_a_user_strategy_plugs_in_by_composition_and_by_registry(panda, ds):
+def test_a_user_strategy_plugs_in_by_composition_and_by_registry(panda: RobotModel, ds: LinearDS):
     far = [Obstacle(center=[2.0, 2.0, 2.0], axes=[0.05] * 3)]
     elbow = panda.frame_pose(Q0, "panda_link4").position
     near = [Obstacle(center=elbow + [0.0, 0.0, 0.12], axes=[0.05] * 3)]
@@ -264,7 +285,7 @@ def test_a_user_strategy_plugs_in_by_composition_and_by_registry(panda, ds):
 # --- the compiled step against a brute-force reference written here ---------------------
 
 
-def literal_pinv(jacobian, max_damping, threshold):
+def literal_pinv(jacobian: np.ndarray, max_damping: float, threshold: float):
     """Damped least squares through the SVD: J^# = V diag(s / (s^2 + lambda^2)) U^T,
     lambda^2 = (1 - (s_min / threshold)^2) max_damping^2 below the threshold."""
     u, s, vt = np.linalg.svd(jacobian, full_matrices=False)
@@ -273,7 +294,15 @@ def literal_pinv(jacobian, max_damping, threshold):
     return vt.T @ np.diag(s / np.maximum(s**2 + lam2, 1e-12)) @ u.T, np.sqrt(lam2)
 
 
-def literal_eq23(jacobian, x_dot, body, v0, blend, p, free):
+def literal_eq23(
+    jacobian: np.ndarray,
+    x_dot: np.ndarray,
+    body: CriticalPoint | None,
+    v0: float,
+    blend: float,
+    p: ControllerParams,
+    free: np.ndarray,
+):
     """Eq 23 over the joints in ``free``: J^# x_dot + delta_h (J_d0 N)^# (v0 - J_d0 J^# x_dot)."""
     jacobian = jacobian[:, free]
     pinv, damping = literal_pinv(jacobian, p.damping, p.singular_threshold)
@@ -288,13 +317,21 @@ def literal_eq23(jacobian, x_dot, body, v0, blend, p, free):
     return task, null, damping
 
 
-def literal_blend(d, full, zero):
+def literal_blend(d: float, full: float, zero: float):
     if d <= full:
         return 1.0
     return 0.0 if d >= zero else 0.5 * (1 + np.cos(np.pi * (d - full) / (zero - full)))
 
 
-def literal_step(controller, state, reference, goal, q, obstacles, dt):
+def literal_step(
+    controller: WholeBodyController,
+    state: KinematicState,
+    reference: np.ndarray,
+    goal: np.ndarray,
+    q: np.ndarray,
+    obstacles: list[Obstacle],
+    dt: float,
+):
     """The whole step, literally: (dq, StepInfo fields as a dict, next reference)."""
     p, robot = controller.params, controller.robot
     xi_r = state.ee_position
@@ -381,7 +418,9 @@ def literal_step(controller, state, reference, goal, q, obstacles, dt):
     return dq, info, reference + (xi_dot + safety) * scale * dt
 
 
-def assert_matches_literal(controller, q, t, obstacles, dt):
+def assert_matches_literal(
+    controller: WholeBodyController, q: np.ndarray, t: float, obstacles: list[Obstacle], dt: float
+):
     """One controller step against :func:`literal_step` from the same reference."""
     state = controller.robot.evaluate(
         q, obstacles, max(controller.params.influence_distance,
@@ -420,7 +459,7 @@ SUPERQUADRICS = [
 ]
 
 
-def random_params(rng):
+def random_params(rng: np.random.Generator):
     critical = rng.uniform(0.05, 0.12)
     safety_distance = rng.uniform(0.01, 0.04)
     return ControllerParams(
@@ -448,7 +487,7 @@ def random_params(rng):
     )
 
 
-def random_configuration(robot, rng, kind):
+def random_configuration(robot: RobotModel, rng: np.random.Generator, kind: str):
     """q within the limits; ``near_limits`` puts some joints at or beyond the buffered
     bounds, ``singular`` starts from the stretched arm."""
     if kind == "singular":
@@ -461,7 +500,7 @@ def random_configuration(robot, rng, kind):
     return q
 
 
-def random_obstacles(robot, q, rng, count):
+def random_obstacles(robot: RobotModel, q: np.ndarray, rng: np.random.Generator, count: int):
     """Moving ellipsoids and superquadrics close to random links and to the EE."""
     obstacles = []
     for k in range(count):
@@ -492,7 +531,7 @@ def random_obstacles(robot, q, rng, count):
 
 
 @pytest.mark.parametrize("kind", ["free", "near_limits", "singular"])
-def test_step_matches_the_literal_reference(panda, kind):
+def test_step_matches_the_literal_reference(panda: RobotModel, kind: str):
     rng = np.random.default_rng(["free", "near_limits", "singular"].index(kind))
     seen = dict.fromkeys(
         ["saturated", "re-solved", "body", "safety", "scaled", "reanchored", "inside"], 0
@@ -529,7 +568,7 @@ def test_step_matches_the_literal_reference(panda, kind):
         assert seen["saturated"] > 20 and seen["re-solved"] > 20
 
 
-def test_step_with_any_ds_and_priority_limits(panda):
+def test_step_with_any_ds_and_priority_limits(panda: RobotModel):
     """A DS that is not a LinearDS is called from Python. Priority mode with the task
     part scaled down and the null-space term on puts some joint at its velocity limit."""
     rng = np.random.default_rng(7)
@@ -550,7 +589,7 @@ def test_step_with_any_ds_and_priority_limits(panda):
     assert partial > 5
 
 
-def test_step_adds_the_approach_speed_of_a_spinning_obstacle(panda, ds):
+def test_step_adds_the_approach_speed_of_a_spinning_obstacle(panda: RobotModel, ds: LinearDS):
     """Between d_m and d_i delta_v = 0, so v0 is the approach speed of the obstacle's
     material point at the witness point, n0 . (v + w x (p - c)) (Eq 22 + tracking)."""
     elbow = panda.frame_pose(Q0, "panda_link4").position
@@ -573,7 +612,7 @@ def test_step_adds_the_approach_speed_of_a_spinning_obstacle(panda, ds):
     assert controller.last.v0 == pytest.approx(approach, abs=1e-12)
 
 
-def test_step_follows_replaced_parameters(panda, ds):
+def test_step_follows_replaced_parameters(panda: RobotModel, ds: LinearDS):
     controller = make_controller("rwoa", panda, ds)
     controller.step(Q0, 0.0, [], 0.01)
     controller.params = ControllerParams(max_ee_speed=0.05, position_gain=1.0)
@@ -581,7 +620,7 @@ def test_step_follows_replaced_parameters(panda, ds):
     assert np.linalg.norm(controller.last.task_velocity[:3]) < 0.1
 
 
-def test_step_input_checks_and_layouts(panda, ds):
+def test_step_input_checks_and_layouts(panda: RobotModel, ds: LinearDS):
     controller = make_controller("rwoa", panda, ds)
     expected = controller.step(Q0, 0.0, [], 1)
     # a list, a strided view and an integer dt give the same command as an array
@@ -601,8 +640,8 @@ def test_step_input_checks_and_layouts(panda, ds):
 class RawDS:
     """A DS that returns a fixed velocity, unchecked."""
 
-    def __init__(self, velocity, attractor):
+    def __init__(self, velocity: np.ndarray, attractor: np.ndarray):
         self.velocity, self.attractor = velocity, attractor
 
-    def __call__(self, x):
+    def __call__(self, x: np.ndarray):
         return self.velocity

@@ -49,7 +49,7 @@ def test_position_bounds_keep_one_step_inside():
 
 
 @pytest.mark.parametrize("enabled", [True, False])
-def test_uniform_scaling_keeps_the_direction(enabled):
+def test_uniform_scaling_keeps_the_direction(enabled: bool):
     task, null = np.array([3.0, 0.5, 0.1]), np.array([0.5, -0.5, 0.2])
     dq, scale = scale_to_limits(task, null, Robot.dq_max, enabled, False)
     if not enabled:

@@ -14,12 +14,12 @@ from rwoa.rotations import (
 )
 
 
-def random_unit_vectors(rng, count):
+def random_unit_vectors(rng: np.random.Generator, count: int):
     v = rng.normal(size=(count, 3))
     return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
-def random_quaternions(rng, count):
+def random_quaternions(rng: np.random.Generator, count: int):
     q = rng.normal(size=(count, 4))
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
@@ -45,7 +45,7 @@ def test_quaternion_matrix_round_trip():
 
 
 @pytest.mark.parametrize("axis", [0, 1, 2])
-def test_matrix_to_quaternion_at_half_turns(axis):
+def test_matrix_to_quaternion_at_half_turns(axis: list[int]):
     # trace = -1: every branch of the conversion other than the trace > 0 one
     rotation = exp_so3(np.pi * np.eye(3)[axis])
     q = matrix_to_quat_wxyz(rotation)
@@ -82,7 +82,7 @@ def test_exp_of_a_known_vector():
 
 
 @pytest.mark.parametrize("angle", [0.0, 1e-12, 1e-8, 1e-6, 1e-3, 0.5, 2.0, 3.0])
-def test_log_exp_round_trip(angle):
+def test_log_exp_round_trip(angle: float):
     rng = np.random.default_rng(2)
     for axis in random_unit_vectors(rng, 50):
         vector = angle * axis
@@ -92,7 +92,7 @@ def test_log_exp_round_trip(angle):
 
 
 @pytest.mark.parametrize("gap", [1e-1, 1e-2, 5e-3, 1e-4, 1e-6, 1e-9, 1e-12])
-def test_log_exp_round_trip_near_pi(gap):
+def test_log_exp_round_trip_near_pi(gap: float):
     rng = np.random.default_rng(3)
     for axis in random_unit_vectors(rng, 50):
         vector = (np.pi - gap) * axis

@@ -51,7 +51,10 @@ if TYPE_CHECKING:
 _FLOAT64 = np.dtype(np.float64)
 _new_tuple = tuple.__new__
 """Builds a NamedTuple without its Python-level ``__new__``: 0.2 us instead of 0.45 us
-(StepInfo, 12 fields) on this machine, of a 34 us step (``rwoa bench latency``, N = 1)."""
+(StepInfo, 12 fields) on the development machine, where composing the step of two
+compiled calls and a strategy costs 2.5-3 us more than the former single fused call on a
+28 us step (``rwoa bench latency``, N = 1: 36.7 us before): every 0.25 us counts toward
+the 10% budget."""
 
 
 class StepInfo(NamedTuple):
@@ -221,8 +224,9 @@ class WholeBodyController:
             vectors,
         )
         x_dot = vectors[task.TASK_VELOCITY : task.TASK_VELOCITY + 6]
-        command = self.strategy.command(robot, p, state, q, dt, obstacles, rows, x_dot)
-        scale = command.task_scale
+        dq, saturated, scale, body, delta_h, delta_v, v0, damping = self.strategy.command(
+            robot, p, state, q, dt, obstacles, rows, x_dot
+        )  # a Command
         self._vectors, self._step_scale = vectors, scale * dt
         self.last = _new_tuple(  # a StepInfo
             StepInfo,
@@ -233,15 +237,15 @@ class WholeBodyController:
                 vectors[task.SAFETY : task.SAFETY + 3],
                 ee,
                 scale,
-                command.saturated,
-                command.body,
-                command.delta_h,
-                command.delta_v,
-                command.v0,
-                command.damping,
+                saturated,
+                body,
+                delta_h,
+                delta_v,
+                v0,
+                damping,
             ),
         )
-        return command.joint_velocity
+        return dq
 
 
 def _anchored(reference: np.ndarray) -> np.ndarray:

@@ -42,6 +42,10 @@ if TYPE_CHECKING:
 _cosine_blend = jit(cosine_blend)
 _delta_v = jit(delta_v)
 
+_new_tuple = tuple.__new__
+"""Builds a Command without its Python-level ``__new__`` (0.2 us instead of 0.45 us; see
+``rwoa.control.controller._new_tuple`` for the latency budget this is part of)."""
+
 NO_VECTOR = np.zeros(3)
 """(3,) placeholder for an absent critical point's vectors, never read (writable, like
 the arrays it stands for: one compiled specialization)."""
@@ -283,7 +287,7 @@ class NullSpaceAvoidance:
             True, body.distance, body.normal, body.jacobian, body.point_on_obstacle,
             body.obstacle_index, rows, params.settings, dq, saturated,
         )  # fmt: skip
-        return Command(dq, saturated, scale, body, delta_h, delta_v_, v0, damping)
+        return _new_tuple(Command, (dq, saturated, scale, body, delta_h, delta_v_, v0, damping))
 
 
 class TaskOnly:
@@ -324,7 +328,7 @@ def _task_only(
         q, dt, robot.q_lower, robot.q_upper, robot.dq_max, state.ee_jacobian, x_dot,
         False, 0.0, NO_VECTOR, NO_JACOBIAN, NO_VECTOR, 0, rows, params.settings, dq, saturated,
     )  # fmt: skip
-    return Command(dq, saturated, scale, None, delta_h, delta_v_, v0, damping)
+    return _new_tuple(Command, (dq, saturated, scale, None, delta_h, delta_v_, v0, damping))
 
 
 drop_stale_cache(__file__, command, (_layout, limits, nullspace))

@@ -3,8 +3,9 @@
 **Obstacle row.** One obstacle snapshot as a flat float64 row (``Obstacle.kernel_row``,
 ``(ROW_SIZE,)``); N obstacles travel as an ``(N, ROW_SIZE)`` array, a row per obstacle
 in the order of the product of Eq 10. Built by :mod:`rwoa.obstacles`, read by the
-modulation kernels (:mod:`rwoa._kernels`), the compiled robot evaluation
-(:mod:`rwoa.robot._compiled`) and the compiled control step (:mod:`rwoa.control._step`):
+modulation kernels (:mod:`rwoa.modulation._kernels`), the compiled robot evaluation
+(:mod:`rwoa.robot._compiled`) and the compiled control step (:mod:`rwoa.control.task`,
+:mod:`rwoa.control.avoidance.nullspace`):
 
     columns  0:3   CENTER           center c [m], world frame
              3:12  ROTATION         R (world <- obstacle), row-major

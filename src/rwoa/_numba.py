@@ -9,13 +9,15 @@ neither is writable, it compiles in memory, once per process).
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Literal
+from types import ModuleType
+from typing import Any, Literal
 
 import numba
 
 
-def jit(function, inline: Literal["always", "never"] = "never"):
+def jit(function: Callable[..., Any], inline: Literal["always", "never"] = "never") -> Any:
     """``numba.njit`` with the disk cache where a cache directory is writable, IEEE
     arithmetic (``error_model="numpy"``: inf and nan as in numpy, no ZeroDivisionError
     checks) and no fast-math.
@@ -32,13 +34,13 @@ def jit(function, inline: Literal["always", "never"] = "never"):
         return numba.njit(function, cache=False, fastmath=False, error_model="numpy", inline=inline)
 
 
-def inlined(function):
+def inlined(function: Callable[..., Any]) -> Any:
     """:func:`jit`, inlined into its callers (otherwise numba compiles a call, which
     passes every array as a dozen arguments, in the innermost loops)."""
     return jit(function, inline="always")
 
 
-def drop_stale_cache(module_file: str, dispatcher, dependencies) -> None:
+def drop_stale_cache(module_file: str, dispatcher: Any, dependencies: Iterable[ModuleType]) -> None:
     """Delete the disk cache of the kernels of ``module_file`` when the source of a
     module they call into or take constants from (``dependencies``) has changed since it
     was written.
@@ -57,7 +59,8 @@ def drop_stale_cache(module_file: str, dispatcher, dependencies) -> None:
         return
     digest = hashlib.sha256(numba.__version__.encode())
     for module in dependencies:
-        digest.update(Path(module.__file__).read_bytes())
+        if module.__file__ is not None:  # a built-in module has no source to hash
+            digest.update(Path(module.__file__).read_bytes())
     stem = Path(module_file).stem
     record = Path(folder) / f"{stem}.dependencies"
     try:

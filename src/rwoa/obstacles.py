@@ -20,7 +20,6 @@ snapshot's arrays are not to be modified in place (the row would not follow).
 
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass, field
 from typing import NamedTuple, Protocol, runtime_checkable
@@ -228,7 +227,6 @@ class Obstacle:
         parts = (center, rotation, linear_velocity, angular_velocity)
         shape_columns = self.kernel_row[_layout.POSE_SIZE :]
         row = np.frombuffer(b"".join((*parts, shape_columns)))  # type: ignore[arg-type]
-        snapshot = copy.copy(self)
         pose = {
             "center": center,
             "orientation": (
@@ -241,8 +239,17 @@ class Obstacle:
             "angular_velocity": angular_velocity,
             "kernel_row": row,
         }
-        for name, value in pose.items():
-            object.__setattr__(snapshot, name, value)
+        # A new instance with this shape's fields and the new pose, filled through its
+        # __dict__ (the dataclass is frozen, and __init__ would validate again). Against
+        # copy.copy and one object.__setattr__ per field this is what keeps the latency
+        # benchmark's N = 100 step (100 fresh snapshots a step, taken just before the timed
+        # step) within the redesign's budget: `rwoa bench latency`'s step, in-process A/B
+        # against the code before the redesign, +16 % / +17 % with copy.copy, -5 % / 0 % /
+        # +5 % with this (3 runs, loaded 2-core machine).
+        snapshot = object.__new__(Obstacle)
+        fields = dict(self.__dict__)
+        fields.update(pose)
+        snapshot.__dict__.update(fields)
         return snapshot
 
 

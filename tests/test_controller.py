@@ -367,55 +367,115 @@ def literal_step(
             )
             v0 += max(body.normal @ material, 0.0)
         v0 = min(v0, p.max_critical_speed)
-    n, jacobian = robot.dof, state.ee_jacobian
-    task, null, damping = literal_eq23(jacobian, x_dot, body, v0, blend, p, np.ones(n, bool))
-    saturated = np.zeros(n, bool)
-    if p.joint_position_limits:  # saturate, re-solve with the free joints, repeat
-        buffer = p.position_limit_buffer
-        lo = np.minimum((robot.q_lower + buffer - q) / dt, 0)
-        hi = np.maximum((robot.q_upper - buffer - q) / dt, 0)
-        fixed = np.zeros(n)
-        for _ in range(n):
-            dq = task + null
-            violating = (dq < lo) | (dq > hi)
-            if not violating.any():
-                break
-            newly = violating & ~saturated
-            fixed[newly] = np.clip(dq[newly], lo[newly], hi[newly])
-            saturated |= violating
-            free = ~saturated
-            task, null = fixed.copy(), np.zeros(n)
-            if not free.any():
-                break
-            residual = x_dot - jacobian[:, saturated] @ fixed[saturated]
-            v0_free = v0
-            if body is not None:
-                v0_free = v0 - body.normal @ body.jacobian[:, saturated] @ fixed[saturated]
-            task[free], null[free], _ = literal_eq23(
-                jacobian, residual, body, v0_free, blend, p, free
-            )
-        dq = task + null
-        if ((dq < lo) | (dq > hi)).any():
-            task, null = np.clip(dq, lo, hi), np.zeros(n)
-    scale = 1.0
-    dq = task + null
-    if p.joint_velocity_limits:
-        if p.limit_mode == "uniform":
-            scale = min(1.0, 1 / np.max(np.abs(dq) / robot.dq_max))
-            dq = dq * scale
-        else:  # the task part scaled to fit, then the largest fraction of the rest
-            scale = min(1.0, 1 / np.max(np.abs(task) / robot.dq_max))
-            task = task * scale
-            fractions = [1.0]
-            for i in range(n):
-                if abs(null[i]) > 1e-12:
-                    fractions.append((np.sign(null[i]) * robot.dq_max[i] - task[i]) / null[i])
-            dq = task + np.clip(min(fractions), 0, 1) * null
+    limits = literal_priority if p.limit_mode == "priority" else literal_uniform
+    dq, saturated, scale, damping = limits(
+        robot, state.ee_jacobian, x_dot, body, v0, blend, p, q, dt
+    )
     info = dict(
         reference=reference, task_velocity=x_dot, safety_velocity=safety, velocity_scale=scale,
         saturated=saturated, delta_h=blend, delta_v=dv, v0=v0, damping=damping,
     )  # fmt: skip
     return dq, info, reference + (xi_dot + safety) * scale * dt
+
+
+def literal_bounds(robot: RobotModel, p: ControllerParams, q: np.ndarray, dt: float):
+    """The joint-velocity bounds (lo, hi) that keep q + dq dt within the buffered limits."""
+    buffer = p.position_limit_buffer
+    lo = np.minimum((robot.q_lower + buffer - q) / dt, 0)
+    hi = np.maximum((robot.q_upper - buffer - q) / dt, 0)
+    return lo, hi
+
+
+def literal_saturate(
+    robot: RobotModel,
+    jacobian: np.ndarray,
+    x_dot: np.ndarray,
+    body: CriticalPoint | None,
+    v0: float,
+    blend: float,
+    p: ControllerParams,
+    q: np.ndarray,
+    dt: float,
+    task: np.ndarray,
+    null: np.ndarray,
+):
+    """Saturate the joints of ``task + null`` that cross a position bound, re-solve with
+    the free joints, repeat: (task, null, saturated)."""
+    n = robot.dof
+    saturated = np.zeros(n, bool)
+    if not p.joint_position_limits:
+        return task, null, saturated
+    lo, hi = literal_bounds(robot, p, q, dt)
+    fixed = np.zeros(n)
+    for _ in range(n):
+        dq = task + null
+        violating = (dq < lo) | (dq > hi)
+        if not violating.any():
+            break
+        newly = violating & ~saturated
+        fixed[newly] = np.clip(dq[newly], lo[newly], hi[newly])
+        saturated |= violating
+        free = ~saturated
+        task, null = fixed.copy(), np.zeros(n)
+        if not free.any():
+            break
+        residual = x_dot - jacobian[:, saturated] @ fixed[saturated]
+        v0_free = v0
+        if body is not None:
+            v0_free = v0 - body.normal @ body.jacobian[:, saturated] @ fixed[saturated]
+        task[free], null[free], _ = literal_eq23(jacobian, residual, body, v0_free, blend, p, free)
+    dq = task + null
+    if ((dq < lo) | (dq > hi)).any():
+        task, null = np.clip(dq, lo, hi), np.zeros(n)
+    return task, null, saturated
+
+
+def literal_uniform(robot, jacobian, x_dot, body, v0, blend, p, q, dt):
+    """``uniform``: Eq 23, the whole command saturated, then scaled by one factor."""
+    n = robot.dof
+    task, null, damping = literal_eq23(jacobian, x_dot, body, v0, blend, p, np.ones(n, bool))
+    task, null, saturated = literal_saturate(
+        robot, jacobian, x_dot, body, v0, blend, p, q, dt, task, null
+    )
+    scale, dq = 1.0, task + null
+    if p.joint_velocity_limits:
+        scale = min(1.0, 1 / np.max(np.abs(dq) / robot.dq_max))
+        dq = dq * scale
+    return dq, saturated, scale, damping
+
+
+def literal_priority(robot, jacobian, x_dot, body, v0, blend, p, q, dt):
+    """``priority``: the task alone saturated and scaled, then Eq 23's homogeneous term
+    over the free joints for that task, and the largest fraction of it within the bounds."""
+    n = robot.dof
+    task, _, damping = literal_eq23(jacobian, x_dot, None, 0.0, 0.0, p, np.ones(n, bool))
+    task, _, saturated = literal_saturate(
+        robot, jacobian, x_dot, None, 0.0, 0.0, p, q, dt, task, np.zeros(n)
+    )
+    lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+    if p.joint_position_limits:
+        lo, hi = literal_bounds(robot, p, q, dt)
+    scale = 1.0
+    if p.joint_velocity_limits:
+        scale = min(1.0, 1 / np.max(np.abs(task) / robot.dq_max))
+        task = task * scale
+        lo, hi = np.maximum(lo, -robot.dq_max), np.minimum(hi, robot.dq_max)
+    null = np.zeros(n)
+    free = ~saturated
+    if body is not None and blend > 0 and free.sum() > jacobian.shape[0]:
+        pinv, _ = literal_pinv(jacobian[:, free], p.damping, p.singular_threshold)
+        j_d0 = body.normal @ body.jacobian  # Eq 21, all joints
+        row = j_d0[free] @ (np.eye(free.sum()) - pinv @ jacobian[:, free])  # J_d0 N (free)
+        denominator = row @ row + p.nullspace_damping**2
+        if denominator >= 1e-12:
+            null[free] = blend * (v0 - j_d0 @ task) / denominator * row
+    fractions = [1.0]
+    for i in range(n):
+        if abs(null[i]) > 1e-12:
+            bound = hi[i] if null[i] > 0 else lo[i]
+            fractions.append((bound - task[i]) / null[i])
+    dq = task + max(min(fractions), 0.0) * null
+    return dq, saturated, scale, damping
 
 
 def assert_matches_literal(

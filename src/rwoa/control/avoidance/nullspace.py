@@ -24,7 +24,7 @@ from rwoa import _layout
 from rwoa._layout import ANGULAR_VELOCITY, CENTER, LINEAR_VELOCITY
 from rwoa._numba import drop_stale_cache, jit
 from rwoa.control import limits, nullspace
-from rwoa.control.limits import outside, position_bounds, scale_to_limits
+from rwoa.control.limits import outside, position_bounds, scale_to_limits, velocity_scale
 from rwoa.control.nullspace import (
     _damped_pinv,
     _nullspace_avoidance,
@@ -166,6 +166,86 @@ def _saturate(
 
 
 @jit
+def _prioritized(
+    q: np.ndarray,
+    q_lower: np.ndarray,
+    q_upper: np.ndarray,
+    dq_max: np.ndarray,
+    dt: float,
+    jacobian: np.ndarray,
+    x_dot: np.ndarray,
+    body_on: bool,
+    normal: np.ndarray,
+    point_jacobian: np.ndarray,
+    v0: float,
+    blend: float,
+    s: np.record,
+    dq: np.ndarray,
+    saturated: np.ndarray,
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """The ``priority`` limits: the EE task first, the body term in what is left.
+
+    1. The task part ``J^# x_dot`` alone is saturated at the position bounds (re-solved
+       over the free joints) and scaled for the velocity limits: exactly the command of
+       the task-only solve (the ``ds`` method) under the same limits.
+    2. Eq 23's homogeneous term at the body's critical point, in the null space of the
+       free joints' Jacobian (zero on the saturated ones; none when no more joints are
+       free than the task has rows), for the scaled task.
+    3. The largest fraction ``<= 1`` of it that keeps every joint within both bounds
+       (the task part alone is within them, so a fraction >= 0 exists).
+
+    Writes ``dq`` and ``saturated`` (n,); returns ``(task scale, damping of J^#)``.
+    """
+    n = q.shape[0]
+    pinv, damping, _ = _damped_pinv(jacobian, s.damping, s.singular_threshold)
+    task = np.zeros(n)
+    for i in range(n):
+        for j in range(pinv.shape[1]):
+            task[i] += pinv[i, j] * x_dot[j]
+    lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+    mask = np.zeros(n, dtype=np.bool_)
+    if s.joint_position_limits:
+        lo, hi = position_bounds(q, q_lower, q_upper, s.position_limit_buffer, dt)
+        task, _, mask = _saturate(
+            q, q_lower, q_upper, dt, task, np.zeros(n), jacobian, x_dot, False, normal,
+            point_jacobian, v0, blend, s,
+        )  # fmt: skip
+    scale = 1.0
+    if s.joint_velocity_limits:
+        scale = velocity_scale(task, dq_max)
+        task = task * scale  # toward zero: still within the position bounds
+        lo, hi = np.maximum(lo, -dq_max), np.minimum(hi, dq_max)
+    saturated[:] = mask
+    null = np.zeros(n)
+    free = ~mask
+    # with no more free joints than task rows there is no null space; a damped J^# of a
+    # square, near-singular J would let the body term leak into the EE velocity
+    if body_on and blend > 0.0 and free.sum() > jacobian.shape[0]:
+        free_jacobian = _columns(jacobian, free)
+        free_pinv, _, _ = _damped_pinv(free_jacobian, s.damping, s.singular_threshold)
+        v0_free = v0 - normal @ (_columns(point_jacobian, mask) @ _entries(task, mask))
+        null_free = _nullspace_avoidance(
+            free_pinv, free_jacobian, _entries(task, free), _columns(point_jacobian, free),
+            normal, v0_free, blend, s.nullspace_damping,
+        )  # fmt: skip
+        k = 0
+        for i in range(n):
+            if free[i]:
+                null[i] = null_free[k]
+                k += 1
+    fraction = 1.0  # the largest fraction of the body term that every joint allows
+    for i in range(n):
+        if null[i] > 1e-12:
+            fraction = min(fraction, (hi[i] - task[i]) / null[i])
+        elif null[i] < -1e-12:
+            fraction = min(fraction, (lo[i] - task[i]) / null[i])
+    fraction = max(fraction, 0.0)
+    for i in range(n):  # the clip only removes rounding (task is within [lo, hi])
+        dq[i] = min(max(task[i] + fraction * null[i], lo[i]), hi[i])
+    return scale, damping
+
+
+@jit
 def approach_speed(
     obstacles: np.ndarray, k: int, point_on_obstacle: np.ndarray, normal: np.ndarray
 ) -> float:  # pragma: no cover - compiled
@@ -242,7 +322,14 @@ def command(
         v0 = min(v0, s.max_critical_speed)
     point_jacobian = np.ascontiguousarray(body_jacobian)
 
-    # Eq 23, then the joint limits
+    if s.priority:  # the joint limits keep the task before the body term
+        scale, damping = _prioritized(
+            q, q_lower, q_upper, dq_max, dt, jacobian, x_dot, body_on, body_normal,
+            point_jacobian, v0, blend, s, dq, saturated,
+        )  # fmt: skip
+        return scale, blend, dv, v0, damping
+
+    # uniform: Eq 23, then the joint limits on the whole command
     task, null, damping = _solve(
         jacobian, x_dot, body_on, body_normal, point_jacobian, v0, blend, s
     )
@@ -253,7 +340,7 @@ def command(
             point_jacobian, v0, blend, s,
         )  # fmt: skip
         saturated[:] = mask
-    dq[:], scale = scale_to_limits(task, null, dq_max, s.joint_velocity_limits, s.priority)
+    dq[:], scale = scale_to_limits(task, null, dq_max, s.joint_velocity_limits, False)
     return scale, blend, dv, v0, damping
 
 

@@ -1,7 +1,7 @@
 """rwoa: real-time whole-body obstacle avoidance for redundant robot arms."""
 
 from rwoa.ds import CallableDS, DynamicalSystem, LinearDS
-from rwoa.errors import InvalidInput, RwoaError
+from rwoa.errors import InvalidInput, NonFiniteResult, RwoaError
 from rwoa.obstacles import (
     ConstantAngularVelocity,
     ConstantVelocity,
@@ -35,6 +35,7 @@ __all__ = [
     "InvalidInput",
     "LinearDS",
     "MovingObstacle",
+    "NonFiniteResult",
     "Obstacle",
     "RwoaError",
     "Sinusoid",

@@ -40,7 +40,7 @@ from rwoa.control import task
 from rwoa.control.params import ControllerParams
 from rwoa.control.strategy import AvoidanceStrategy
 from rwoa.ds.base import DynamicalSystem, LinearDS
-from rwoa.errors import InvalidInput
+from rwoa.errors import InvalidInput, NonFiniteResult
 from rwoa.modulation import DEFAULT_ESCAPE_SPEED, obstacle_rows
 from rwoa.obstacles import Obstacle
 from rwoa.rotations import as_rotation_matrix
@@ -151,8 +151,29 @@ class WholeBodyController:
     # ------------------------------------------------------------------------------------
     def step(self, q: np.ndarray, t: float, obstacles: Sequence[Obstacle], dt: float) -> np.ndarray:
         """Joint-velocity command (n,) [rad/s] for measured joints ``q`` (n,) at time ``t``
-        [s], with obstacle snapshots at ``t``, for a control period ``dt`` [s]."""
+        [s], with obstacle snapshots at ``t``, for a control period ``dt`` [s].
+
+        ``t`` must be a finite real number; it is the time the snapshots belong to and
+        may go backward (a restarted clock): the step integrates its reference over
+        ``dt``, never over differences of ``t``.
+
+        Raises:
+            InvalidInput: ``q``, ``t``, ``dt``, an obstacle or the DS's velocity is
+                malformed, or an obstacle's kernel row is not finite (snapshots from
+                ``Obstacle.with_pose`` and motion models are not checked when made).
+            NonFiniteResult: inputs accepted one by one gave a command or reference
+                that is not finite (NaN or inf). The controller's state (its reference,
+                ``last``, the goal orientation) is left as it was after the last good
+                step, so the next step with good inputs gives what it would have given
+                had this call not been made.
+        """
         robot, p = self.robot, self.params
+        try:  # a real number (math.isfinite raises TypeError for a str or a complex)
+            t_is_finite = math.isfinite(t)
+        except TypeError:
+            t_is_finite = False
+        if not t_is_finite:
+            raise InvalidInput("t", t, "a finite time [s], a real number")
         if not (  # a C-contiguous float64 array (robot.evaluate rejects NaN and inf)
             type(q) is np.ndarray
             and q.dtype is _FLOAT64
@@ -180,8 +201,9 @@ class WholeBodyController:
             rows=rows if uses_distances else None,
         )
         ee_position, ee_rotation, _, _, ee, _ = state
-        if self.goal_rotation is None:
-            self.goal_rotation = ee_rotation.copy()
+        goal_rotation = self.goal_rotation  # kept only if the step succeeds
+        if goal_rotation is None:
+            goal_rotation = ee_rotation.copy()
         # the reference xi_d: integrated by the kernel from the last step's output (Eq 2:
         # the same arithmetic as ``self.reference``, without a numpy call per step)
         previous, step_scale = self._vectors, self._step_scale
@@ -207,7 +229,7 @@ class WholeBodyController:
         task.task_velocity(
             ee_position,
             ee_rotation,
-            self.goal_rotation,
+            goal_rotation,
             previous,
             step_scale,
             linear,
@@ -227,6 +249,12 @@ class WholeBodyController:
         dq, saturated, scale, body, delta_h, delta_v, v0, damping = self.strategy.command(
             robot, p, state, q, dt, obstacles, rows, x_dot
         )  # a Command
+        # one cheap check of everything the step keeps or returns: a sum is finite only
+        # if every term is (0.7 us on the 2-core project machine, against 2.9 us for
+        # numpy's sums); a sum of finite terms that overflows is checked term by term
+        if not math.isfinite(sum(vectors.tolist(), sum(dq.tolist(), scale))):
+            _check_finite(dq, vectors, scale, rows)
+        self.goal_rotation = goal_rotation
         self._vectors, self._step_scale = vectors, scale * dt
         self.last = _new_tuple(  # a StepInfo
             StepInfo,
@@ -246,6 +274,39 @@ class WholeBodyController:
             ),
         )
         return dq
+
+
+def _check_finite(dq: np.ndarray, vectors: np.ndarray, scale: float, rows: np.ndarray) -> None:
+    """Raise unless the step's command ``dq`` (n,), its task-velocity output ``vectors``
+    (VECTORS_SIZE,) and its task scale are all finite: :class:`InvalidInput` naming the
+    first obstacle whose kernel row (ROW_SIZE,) is not finite (an unchecked snapshot),
+    else :class:`NonFiniteResult` naming the first quantity that is not."""
+    parts = {
+        "dq": dq,
+        "reference": vectors[task.REFERENCE : task.REFERENCE + 3],
+        "task_velocity": vectors[task.TASK_VELOCITY : task.TASK_VELOCITY + 6],
+        "safety_velocity": vectors[task.SAFETY : task.SAFETY + 3],
+        "ee_velocity": vectors[task.EE_VELOCITY : task.EE_VELOCITY + 3],
+        "velocity_scale": np.array([scale], dtype=float),
+    }
+    broken = [name for name, values in parts.items() if not np.isfinite(values).all()]
+    if not broken:  # finite terms whose sum overflowed
+        return
+    for index, row in enumerate(rows):
+        if not np.isfinite(row).all():
+            raise InvalidInput(
+                f"obstacles[{index}]",
+                row,
+                "an obstacle whose pose, velocity and shape are finite (its kernel_row; "
+                "Obstacle.with_pose and motion models do not check their pose)",
+            )
+    raise NonFiniteResult(
+        broken[0],
+        "WholeBodyController.step",
+        f"not finite: {', '.join(broken)}; the controller's state was not changed (the "
+        "inputs are each within their allowed ranges, but their combination leaves the "
+        "float range: e.g. obstacle axes or velocities near its ends)",
+    )
 
 
 def _anchored(reference: np.ndarray) -> np.ndarray:

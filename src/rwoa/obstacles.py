@@ -46,6 +46,14 @@ def _orientation(value: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 _IDENTITY = (1.0, 0.0, 0.0, 0.0)
 
+AXIS_RANGE = (1e-9, 1e9)
+"""Allowed semi-axes ``a`` and margin-scaled ``eta a`` [m]. Outside it the kernels' powers
+of ``x~ / a`` and the gradient (about ``x~ / a^2``) leave the float range: axes of 1e-310 m
+5 m away, or 1e300 m near the hand, gave NaN commands."""
+MAX_SPEED = 1e9
+"""Allowed ``|v_i|`` [m/s] and ``|w_i|`` [rad/s] of a snapshot; 1e308 gave NaN commands
+(products with distances and periods overflow)."""
+
 
 def _set_pose(
     row: np.ndarray,
@@ -76,12 +84,15 @@ class Obstacle:
 
     Attributes:
         center: Center ``c`` [m] in the world frame, (3,).
-        axes: Semi-axis lengths ``a_i`` [m] in the obstacle frame, (3,), all > 0 (Eq 5).
+        axes: Semi-axis lengths ``a_i`` [m] in the obstacle frame, (3,), each in
+            ``AXIS_RANGE`` (Eq 5), also after the margin.
         powers: Positive integer exponents ``p_i`` (Eq 5); 1 is an ellipsoid. (3,)
         orientation: Unit quaternion ``(w, x, y, z)`` of the obstacle frame in the world
             (a 3x3 rotation matrix is accepted and converted). (4,)
-        linear_velocity: World-frame velocity of the center [m/s], (3,) (Eq 11, ^L xi_c).
-        angular_velocity: World-frame angular velocity [rad/s], (3,) (Eq 11, ^R xi_c).
+        linear_velocity: World-frame velocity of the center [m/s], (3,) (Eq 11, ^L xi_c),
+            each at most ``MAX_SPEED`` in magnitude.
+        angular_velocity: World-frame angular velocity [rad/s], (3,) (Eq 11, ^R xi_c),
+            each at most ``MAX_SPEED`` in magnitude.
         margin: Safety margin ``eta >= 1`` (Eq 8), a scalar or per obstacle axis (3,).
         reactivity: ``sigma > 0`` (Eq 8).
         smoothing: ``rho > 0`` (Eq 11).
@@ -109,8 +120,8 @@ class Obstacle:
         set_ = object.__setattr__
         set_(self, "center", _vector3("center", self.center))
         axes = _vector3("axes", self.axes)
-        if np.any(axes <= 0):
-            raise InvalidInput("axes", self.axes, "three lengths > 0 [m]")
+        if np.any(axes < AXIS_RANGE[0]) or np.any(axes > AXIS_RANGE[1]):
+            raise InvalidInput("axes", self.axes, f"three lengths in {AXIS_RANGE} [m]")
         set_(self, "axes", axes)
         powers = finite_array("powers", self.powers)
         if powers.ndim == 0:
@@ -121,11 +132,16 @@ class Obstacle:
         orientation, rotation = _orientation(self.orientation)
         set_(self, "orientation", orientation)
         set_(self, "rotation", rotation)
-        set_(self, "linear_velocity", _vector3("linear_velocity", self.linear_velocity))
-        set_(self, "angular_velocity", _vector3("angular_velocity", self.angular_velocity))
+        for name, unit in (("linear_velocity", "m/s"), ("angular_velocity", "rad/s")):
+            velocity = _vector3(name, getattr(self, name))
+            if np.any(np.abs(velocity) > MAX_SPEED):
+                raise InvalidInput(name, velocity, f"3 values of at most {MAX_SPEED} [{unit}]")
+            set_(self, name, velocity)
         margin = _per_axis("margin", self.margin)
         if np.any(margin < 1.0):
             raise InvalidInput("margin", self.margin, "eta >= 1, a scalar or 3 values")
+        if np.any(axes * margin > AXIS_RANGE[1]):
+            raise InvalidInput("margin", self.margin, f"axes * margin <= {AXIS_RANGE[1]} [m]")
         set_(self, "margin", margin)
         set_(self, "reactivity", positive_scalar("reactivity", self.reactivity))
         set_(self, "smoothing", positive_scalar("smoothing", self.smoothing))
@@ -480,7 +496,14 @@ class MovingObstacle:
             raise InvalidInput("motion", self.motion, "an object with state(t) -> MotionState")
 
     def at(self, t: float) -> Obstacle:
-        """The obstacle's snapshot at time ``t`` [s]."""
+        """The obstacle's snapshot at time ``t`` [s], a finite real number (the pose
+        the motion gives is not checked: ``Obstacle.with_pose``)."""
+        try:  # a real number (math.isfinite raises TypeError for a str or a complex)
+            t_is_finite = math.isfinite(t)
+        except TypeError:
+            t_is_finite = False
+        if not t_is_finite:
+            raise InvalidInput("t", t, "a finite time [s], a real number")
         state = self.motion.state(float(t))
         return self.shape.with_pose(*state)
 

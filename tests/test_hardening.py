@@ -1,0 +1,153 @@
+"""Issue 13, item 4 (hardening): inputs that the constructors accepted made one step NaN
+and left NaN in the controller. Every reproducer now raises the library's error naming
+the field, or returns finite values; a good step after a failed one gives exactly what a
+controller that never saw the bad call gives."""
+
+import math
+
+import numpy as np
+import pytest
+
+from rwoa import (
+    ConstantVelocity,
+    InvalidInput,
+    LinearDS,
+    MovingObstacle,
+    NonFiniteResult,
+    Obstacle,
+    RwoaError,
+    Static,
+    _layout,
+)
+from rwoa.control import WholeBodyController, make_controller
+from rwoa.methods import method_names
+from rwoa.robot import RobotModel, load_robot
+
+Q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
+DT = 0.01
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return load_robot("panda")
+
+
+@pytest.fixture(scope="module")
+def ds(panda: RobotModel):
+    return LinearDS(panda.ee_position(Q0) + np.array([0.05, 0.25, -0.1]), 1.5)
+
+
+def near_ee(panda: RobotModel, offset: float = 0.1) -> np.ndarray:
+    return panda.ee_position(Q0) + np.array([0.0, 0.0, offset])
+
+
+def assert_same_state(controller: WholeBodyController, other: WholeBodyController):
+    np.testing.assert_array_equal(controller.reference, other.reference)
+    np.testing.assert_array_equal(controller.goal_rotation, other.goal_rotation)
+    for mine, theirs in zip(controller.last, other.last, strict=True):
+        if isinstance(mine, np.ndarray):
+            np.testing.assert_array_equal(mine, theirs)
+        else:
+            assert mine == theirs
+
+
+def test_the_constructors_reject_the_reproducers_values(panda: RobotModel):
+    center = near_ee(panda)
+    far = panda.ee_position(Q0) + [5.0, 0.0, 0.0]
+    with pytest.raises(InvalidInput, match="axes"):
+        Obstacle(center=far, axes=[1e-310] * 3)
+    with pytest.raises(InvalidInput, match="axes"):
+        Obstacle(center=center, axes=[1e300] * 3)
+    with pytest.raises(InvalidInput, match="margin"):
+        Obstacle(center=center, axes=[1e8] * 3, margin=100.0)
+    with pytest.raises(InvalidInput, match="angular_velocity"):
+        Obstacle(center=center, axes=[0.05] * 3, angular_velocity=[1e308, 0.0, 0.0])
+    with pytest.raises(InvalidInput, match="linear_velocity"):
+        Obstacle(center=center, axes=[0.05] * 3, linear_velocity=[0.0, 0.0, -1e308])
+    moving = MovingObstacle(Obstacle(center=center, axes=[0.05] * 3), Static(center))
+    for t in (float("nan"), float("inf"), "0.5", 1j):
+        with pytest.raises(InvalidInput, match="t"):
+            moving.at(t)
+    np.testing.assert_array_equal(moving.at(np.float64(0.5)).center, center)
+    # the ends of the allowed ranges still build
+    Obstacle(center=center, axes=[1e-9, 1.0, 1e9], linear_velocity=[1e9, 0, 0])
+
+
+def unchecked_obstacles(panda: RobotModel) -> dict[str, Obstacle]:
+    """Snapshots that no constructor checks (with_pose and motion models are trusted) and
+    that made the step non-finite: the reproducers' values, put in after construction."""
+    shape = Obstacle(center=near_ee(panda), axes=[0.05] * 3)
+    pose = (shape.center, shape.rotation, np.zeros(3), np.zeros(3))
+    tiny = Obstacle(center=panda.ee_position(Q0) + [5.0, 0, 0], axes=[1e-9] * 3)
+    huge = Obstacle(center=near_ee(panda), axes=[1e9] * 3)
+    with np.errstate(over="ignore"):  # the motion's c(t) overflows
+        inf_center = MovingObstacle(shape, ConstantVelocity(shape.center, [0, 0, 10.0])).at(1e308)
+    cases = {
+        "nan center": shape.with_pose(np.full(3, np.nan), *pose[1:]),
+        "inf center": inf_center,
+        "linear velocity 1e308": shape.with_pose(pose[0], pose[1], [0, 0, -1e308], pose[3]),
+        "angular velocity 1e308": shape.with_pose(pose[0], pose[1], pose[2], [1e308, 0, 0]),
+    }
+    for name, obstacle in (("axes 1e-310", tiny), ("axes 1e300", huge)):  # shape columns
+        row = obstacle.kernel_row.copy()
+        value = 1e-310 if name == "axes 1e-310" else 1e300
+        row[_layout.SCALED_AXES : _layout.SCALED_AXES + 3] = value
+        row[_layout.TRUE_AXES : _layout.TRUE_AXES + 3] = value
+        fake = obstacle.with_pose(obstacle.center, obstacle.rotation, np.zeros(3), np.zeros(3))
+        fake.__dict__["kernel_row"] = row
+        cases[name] = fake
+    return cases
+
+
+@pytest.mark.parametrize("name", method_names())
+def test_a_failed_step_keeps_the_controller_state(panda: RobotModel, ds: LinearDS, name: str):
+    seen = {"raised": 0, "finite": 0}
+    for label, obstacle in unchecked_obstacles(panda).items():
+        for first in (True, False):  # the bad call first after reset, or after a good step
+            controller, fresh = make_controller(name, panda, ds), make_controller(name, panda, ds)
+            q = Q0 + 0.01
+            if not first:
+                controller.step(Q0, 0.0, [], DT)
+                fresh.step(Q0, 0.0, [], DT)
+            try:
+                dq = controller.step(q, DT, [obstacle], DT)
+            except RwoaError as error:
+                assert isinstance(error, (InvalidInput, NonFiniteResult)), label
+                assert error.field.startswith(("obstacles[0]", "dq", "reference")), error
+                seen["raised"] += 1
+                if first:
+                    assert controller.last is None and controller.reference is None
+                else:
+                    assert_same_state(controller, fresh)
+                expected = fresh.step(q, 2 * DT, [], DT)
+                np.testing.assert_array_equal(controller.step(q, 2 * DT, [], DT), expected)
+                assert_same_state(controller, fresh)
+            else:
+                assert np.isfinite(dq).all() and math.isfinite(sum(controller.reference)), label
+                seen["finite"] += 1
+    if name in ("ds", "rwoa", "apf", "neo"):  # the methods that read obstacles
+        assert seen["raised"] >= 2, seen
+
+
+def test_t_must_be_a_finite_real_number(panda: RobotModel, ds: LinearDS):
+    controller = make_controller("rwoa", panda, ds)
+    for t in (float("nan"), float("inf"), -float("inf"), "0.0", "abc", 1j, None):
+        with pytest.raises(InvalidInput, match="^t: "):
+            controller.step(Q0, t, [], DT)
+        assert controller.last is None
+    expected = make_controller("rwoa", panda, ds).step(Q0, 0.0, [], DT)
+    for t in (0, np.float64(0.0), np.array(3.0)):  # any real number
+        controller.reset()
+        np.testing.assert_array_equal(controller.step(Q0, t, [], DT), expected)
+
+
+def test_t_may_go_backward(panda: RobotModel, ds: LinearDS):
+    # t stamps the snapshots; the reference is integrated over dt, so a restarted clock
+    # gives the same commands as a continuing one
+    forward, restarted = make_controller("rwoa", panda, ds), make_controller("rwoa", panda, ds)
+    obstacle = [Obstacle(center=near_ee(panda, 0.15), axes=[0.05] * 3)]
+    q = Q0.copy()
+    for k, t in enumerate((0.0, 0.01, 0.02, 0.0, 0.01, -5.0)):
+        dq = forward.step(q, k * DT, obstacle, DT)
+        np.testing.assert_array_equal(restarted.step(q, t, obstacle, DT), dq)
+        q = q + dq * DT

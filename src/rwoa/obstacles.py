@@ -121,7 +121,9 @@ class Obstacle:
         set_(self, "center", _vector3("center", self.center))
         axes = _vector3("axes", self.axes)
         if np.any(axes < AXIS_RANGE[0]) or np.any(axes > AXIS_RANGE[1]):
-            raise InvalidInput("axes", self.axes, f"three lengths in {AXIS_RANGE} [m]")
+            raise InvalidInput(
+                "axes", self.axes, f"three lengths from {AXIS_RANGE[0]:g} to {AXIS_RANGE[1]:g} [m]"
+            )
         set_(self, "axes", axes)
         powers = finite_array("powers", self.powers)
         if powers.ndim == 0:
@@ -135,13 +137,15 @@ class Obstacle:
         for name, unit in (("linear_velocity", "m/s"), ("angular_velocity", "rad/s")):
             velocity = _vector3(name, getattr(self, name))
             if np.any(np.abs(velocity) > MAX_SPEED):
-                raise InvalidInput(name, velocity, f"3 values of at most {MAX_SPEED} [{unit}]")
+                raise InvalidInput(
+                    name, velocity, f"3 values of magnitude at most {MAX_SPEED:g} [{unit}]"
+                )
             set_(self, name, velocity)
         margin = _per_axis("margin", self.margin)
         if np.any(margin < 1.0):
             raise InvalidInput("margin", self.margin, "eta >= 1, a scalar or 3 values")
         if np.any(axes * margin > AXIS_RANGE[1]):
-            raise InvalidInput("margin", self.margin, f"axes * margin <= {AXIS_RANGE[1]} [m]")
+            raise InvalidInput("margin", self.margin, f"axes * margin <= {AXIS_RANGE[1]:g} [m]")
         set_(self, "margin", margin)
         set_(self, "reactivity", positive_scalar("reactivity", self.reactivity))
         set_(self, "smoothing", positive_scalar("smoothing", self.smoothing))

@@ -4,8 +4,9 @@ On a shared machine the step time of one `rwoa bench latency` run swings by +-50
 one run to the next, so two runs made minutes apart compare the machine, not the code.
 This script loads both trees in one process (each copied to a temporary folder under its
 own package name), builds the latency benchmark's scene with each, and alternates blocks
-of steps between them, so that both see the same machine. Only the step is timed, as in
-`rwoa bench latency` (the obstacles' snapshots are taken before it, every step).
+of steps between them (which goes first alternates too), so that both see the same
+machine. Only the step is timed, as in `rwoa bench latency` (the obstacles' snapshots are
+taken before it, every step). Run it with the same tree twice to see its own noise.
 
     python benchmarks/ab_latency.py BASE_SRC NEW_SRC [--method rwoa] [--obstacles 1,10,100]
 
@@ -101,9 +102,11 @@ def main(argv: list[str] | None = None) -> list[dict[str, float]]:
             new(200, [])
             base_times: list[float] = []
             new_times: list[float] = []
-            for _ in range(args.blocks):
-                base(args.block_steps, base_times)
-                new(args.block_steps, new_times)
+            for block in range(args.blocks):  # the order alternates: the second of a
+                # pair was measured up to 7 % slower, with the same tree on both sides
+                pair = ((base, base_times), (new, new_times))
+                for run, times in pair if block % 2 == 0 else pair[::-1]:
+                    run(args.block_steps, times)
             row = {
                 "obstacles": count,
                 "base_median_us": float(np.median(base_times)),

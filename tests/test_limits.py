@@ -51,29 +51,13 @@ def test_position_bounds_keep_one_step_inside():
 @pytest.mark.parametrize("enabled", [True, False])
 def test_uniform_scaling_keeps_the_direction(enabled: bool):
     task, null = np.array([3.0, 0.5, 0.1]), np.array([0.5, -0.5, 0.2])
-    dq, scale = scale_to_limits(task, null, Robot.dq_max, enabled, False)
+    dq, scale = scale_to_limits(task + null, Robot.dq_max, enabled)
     if not enabled:
         np.testing.assert_array_equal(dq, task + null)
         assert scale == 1.0
         return
     assert scale == pytest.approx(brute_force_scale(task + null, Robot.dq_max), abs=1e-5)
     np.testing.assert_allclose(dq, scale * (task + null))
-
-
-def test_priority_scaling_adds_the_largest_fitting_fraction_of_the_null_part():
-    rng = np.random.default_rng(2)
-    for _ in range(30):
-        task, null = rng.normal(scale=1.0, size=3), rng.normal(scale=1.0, size=3)
-        dq, scale = scale_to_limits(task, null, Robot.dq_max, True, True)
-        assert scale == pytest.approx(brute_force_scale(task, Robot.dq_max), abs=1e-5)
-        fits = [
-            f
-            for f in np.linspace(0, 1, 20001)
-            if np.all(np.abs(scale * task + f * null) <= Robot.dq_max * (1 + 1e-12))
-        ]
-        fraction = max(fits)  # the brute-force largest fraction
-        np.testing.assert_allclose(dq, scale * task + fraction * null, atol=1e-4)
-        assert np.all(np.abs(dq) <= Robot.dq_max * (1 + 1e-12))
 
 
 def test_bounded_clips_to_the_position_bounds_then_scales():

@@ -53,30 +53,16 @@ def velocity_scale(dq: np.ndarray, dq_max: np.ndarray) -> float:  # pragma: no c
 
 @_jit
 def scale_to_limits(
-    task: np.ndarray, null: np.ndarray, dq_max: np.ndarray, enabled: bool, priority: bool
+    dq: np.ndarray, dq_max: np.ndarray, enabled: bool
 ) -> tuple[np.ndarray, float]:  # pragma: no cover - compiled
-    """Joint velocity limits on ``dq = task + null`` (n,) [rad/s]: ``(dq, task scale)``.
-
-    ``uniform`` (``priority`` false) scales the whole command by one factor;
-    ``priority`` scales the task part to fit, then adds the largest fraction of the
-    null-space part ``null`` that still fits. Nothing is scaled unless ``enabled``.
-    """
-    dq = task + null
+    """Joint velocity limits on ``dq`` (n,) [rad/s]: the whole command scaled by one
+    factor, so its direction is kept: ``(dq, scale)``. Nothing is scaled unless
+    ``enabled``. (The ``priority`` mode keeps the task first instead:
+    ``rwoa.control.avoidance.nullspace``.)"""
     if not enabled:
         return dq, 1.0
-    if not priority:
-        scale = velocity_scale(dq, dq_max)
-        return dq * scale, scale
-    scale = velocity_scale(task, dq_max)
-    task = task * scale
-    fraction = 1.0  # the largest fraction of the null-space part that every joint allows
-    for i in range(null.shape[0]):
-        if null[i] > 1e-12:
-            fraction = min(fraction, (dq_max[i] - task[i]) / null[i])
-        elif null[i] < -1e-12:
-            fraction = min(fraction, (-dq_max[i] - task[i]) / null[i])
-    fraction = min(max(fraction, 0.0), 1.0)
-    return task + fraction * null, scale
+    scale = velocity_scale(dq, dq_max)
+    return dq * scale, scale
 
 
 class Bounded(NamedTuple):
@@ -98,7 +84,5 @@ def bounded(
         lo, hi = position_bounds(q, robot.q_lower, robot.q_upper, params.position_limit_buffer, dt)
         saturated = outside(dq, lo, hi)
         dq = np.clip(dq, lo, hi)
-    dq, scale = scale_to_limits(
-        dq, np.zeros_like(dq), robot.dq_max, params.joint_velocity_limits, False
-    )
+    dq, scale = scale_to_limits(dq, robot.dq_max, params.joint_velocity_limits)
     return Bounded(dq, saturated, scale)

@@ -340,7 +340,7 @@ def command(
             point_jacobian, v0, blend, s,
         )  # fmt: skip
         saturated[:] = mask
-    dq[:], scale = scale_to_limits(task, null, dq_max, s.joint_velocity_limits, False)
+    dq[:], scale = scale_to_limits(task + null, dq_max, s.joint_velocity_limits)
     return scale, blend, dv, v0, damping
 
 

@@ -197,11 +197,7 @@ def _prioritized(
     Writes ``dq`` and ``saturated`` (n,); returns ``(task scale, damping of J^#)``.
     """
     n = q.shape[0]
-    pinv, damping, _ = _damped_pinv(jacobian, s.damping, s.singular_threshold)
-    task = np.zeros(n)
-    for i in range(n):
-        for j in range(pinv.shape[1]):
-            task[i] += pinv[i, j] * x_dot[j]
+    task, _, damping = _solve(jacobian, x_dot, False, normal, point_jacobian, v0, blend, s)
     lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
     mask = np.zeros(n, dtype=np.bool_)
     if s.joint_position_limits:

@@ -6,6 +6,13 @@ obstacles' snapshots at ``t_k``, time ``controller.step(q, t_k, obstacles, dt)``
 The simulator logs every physics step (``Episode.physics``); the runner adds the
 controller-rate log, the EE pose at every physics sample (from ``robot.ee_pose``, the
 controller's own kinematics) and the ``meta`` record of ``trajectory.npz``.
+
+With ``faults`` (:class:`rwoa.faults.Faults`) the controller sees the obstacles through a
+faulty sensor and a tracker instead: per step the :class:`~rwoa.faults.Observer`'s
+observations go into a :class:`~rwoa.tracking.Tracker`, the controller gets its snapshots
+at ``t_k`` (outside the timed call, like the true snapshots), the command is multiplied by
+the tracker's watchdog scale, and an :class:`~rwoa.faults.Actuator` scales and lags it on
+its way to the simulator. The simulator and the metrics keep the true obstacles.
 """
 
 from __future__ import annotations
@@ -21,11 +28,13 @@ from tqdm import tqdm
 
 from rwoa._validate import finite_array, positive_scalar
 from rwoa.errors import InvalidInput
+from rwoa.faults import Actuator, Faults, Observer
 from rwoa.obstacles import MovingObstacle, Obstacle
 from rwoa.sim.base import PhysicsLog, SimOptions, Simulator
 from rwoa.sim.kinematic import KinematicSimulator
 from rwoa.sim.mujoco_sim import MujocoSimulator
 from rwoa.sim.scene import ee_offset_transform
+from rwoa.tracking.tracker import Tracker, TrackerParams
 
 if TYPE_CHECKING:
     from rwoa.robot.model import RobotModel
@@ -131,6 +140,9 @@ class Episode:
         ee_rotation: (T, 3, 3) EE orientation at each physics sample.
         obstacle_axes: (N, 3) [m] semi-axes; obstacle_powers: (N, 3).
         meta: The ``meta`` record of ``trajectory.npz`` (JSON-serializable).
+        faults: The faults of the run, or None (exact obstacle states).
+        watchdog_steps: Control steps at which the tracker's watchdog scaled the command
+            (0 without faults).
     """
 
     method: str
@@ -148,6 +160,8 @@ class Episode:
     obstacle_axes: np.ndarray
     obstacle_powers: np.ndarray
     meta: dict[str, Any] = field(repr=False)
+    faults: Faults | None = None
+    watchdog_steps: int = 0
 
     @property
     def duration_s(self) -> float:
@@ -213,6 +227,8 @@ def run_episode(
     method: str = "",
     options: SimOptions | None = None,
     progress: bool | None = None,
+    faults: Faults | None = None,
+    tracker_params: TrackerParams | None = None,
 ) -> Episode:
     """Run ``controller`` on ``robot`` in ``simulator`` for ``setup.duration_s``.
 
@@ -229,6 +245,10 @@ def run_episode(
         options: Simulator options when ``simulator`` is a name (default: the setup's
             physics rate, other fields default).
         progress: Show a tqdm bar; ``None`` shows it for runs longer than 1 s.
+        faults: Observation and actuation faults (module notes), or None: the controller
+            gets the true snapshots and its command goes to the simulator as it is.
+        tracker_params: The tracker's settings with ``faults`` (default:
+            ``faults.tracker_params()``, the stated sensor noise).
     """
     if isinstance(setup, tuple):
         setup = EpisodeSetup(*setup)
@@ -243,6 +263,11 @@ def run_episode(
     if tuple(sim.joint_names) != tuple(robot.joint_names):
         raise InvalidInput("simulator.joint_names", sim.joint_names, "the robot's joint names")
 
+    if faults is not None and not isinstance(faults, Faults):
+        raise InvalidInput("faults", faults, "an rwoa.faults.Faults or None")
+    sensor = _FaultySensor(faults, setup, tracker_params) if faults is not None else None
+    actuator = Actuator(faults, setup.control_dt) if faults is not None else None
+    watchdog_steps, scale = 0, 1.0
     if hasattr(controller, "reset"):
         controller.reset()
     state = sim.reset(setup.q0)
@@ -256,7 +281,10 @@ def run_episode(
     try:
         for k in range(steps):
             t = float(control_t[k])
-            obstacles = [moving.at(t) for moving in setup.obstacles]
+            if sensor is None:
+                obstacles = [moving.at(t) for moving in setup.obstacles]
+            else:
+                obstacles, scale = sensor.snapshots(t)
             q = state.q
             start = time.perf_counter_ns()
             dq_cmd = controller.step(q, t, obstacles, dt)
@@ -266,8 +294,11 @@ def run_episode(
                 raise InvalidInput(
                     f"controller.step at t={t:.3f} s", dq_cmd, f"a finite ({n},) joint velocity"
                 )
+            if sensor is not None and scale != 1.0:  # the watchdog slows or stops the arm
+                dq_cmd = dq_cmd * scale
+                watchdog_steps += 1
             control_q[k], control_dq_cmd[k] = q, dq_cmd
-            state = sim.advance(dq_cmd, dt)
+            state = sim.advance(dq_cmd if actuator is None else actuator.apply(dq_cmd), dt)
             bar.update()
     finally:
         bar.close()
@@ -299,7 +330,24 @@ def run_episode(
         obstacle_axes=np.array([s.axes for s in shapes]).reshape(-1, 3),
         obstacle_powers=np.array([s.powers for s in shapes]).reshape(-1, 3),
         meta=meta,
+        faults=faults,
+        watchdog_steps=watchdog_steps,
     )
+
+
+class _FaultySensor:
+    """Observer + tracker: the snapshots a controller sees under observation faults."""
+
+    def __init__(self, faults: Faults, setup: EpisodeSetup, params: TrackerParams | None) -> None:
+        self.observer = Observer(faults, setup.obstacles, setup.control_dt)
+        shapes = [moving.shape for moving in setup.obstacles]
+        self.tracker = Tracker(shapes, faults.tracker_params() if params is None else params)
+
+    def snapshots(self, t: float) -> tuple[list[Obstacle], float]:
+        """The tracker's snapshots at ``t`` [s] after this step's observations, and the
+        watchdog's command scale."""
+        self.tracker.update_all(self.observer.observe(t))
+        return self.tracker.obstacles(t), self.tracker.watchdog(t).command_scale
 
 
 __all__ = ["Episode", "EpisodeSetup", "SIMULATORS", "episode_meta", "run_episode"]

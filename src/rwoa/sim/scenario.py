@@ -28,6 +28,9 @@ Format (every key is checked; unknown keys, wrong types and out-of-range values 
     [controller]                    # rwoa.control.ControllerParams fields
     influence_distance = 0.35       # d_i [m] (Eq 24)
 
+    [faults]                        # optional: rwoa.faults.Faults fields (the controller
+    delay_s = 0.1                   #   then sees the obstacles through the tracker)
+
     [[obstacles]]
     name = "obstacle 1"             # optional
     axes = [0.1, 0.1, 0.15]         # semi-axes [m] > 0 (Eq 5)
@@ -66,6 +69,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from rwoa.errors import InvalidInput
+from rwoa.faults import Faults, faults_from_table
 from rwoa.obstacles import (
     ConstantAngularVelocity,
     ConstantVelocity,
@@ -84,19 +88,9 @@ if TYPE_CHECKING:
     from rwoa.sim.episode import EpisodeSetup
 
 _TOP_KEYS = {
-    "name",
-    "description",
-    "duration_s",
-    "control_rate_hz",
-    "physics_rate_hz",
-    "simulator",
-    "q0",
-    "robot",
-    "target",
-    "ds",
-    "controller",
-    "obstacles",
-}
+    "name", "description", "duration_s", "control_rate_hz", "physics_rate_hz", "simulator",
+    "q0", "robot", "target", "ds", "controller", "obstacles", "faults",
+}  # fmt: skip
 _REQUIRED_TOP = ("duration_s", "q0", "robot", "target", "ds")
 _OBSTACLE_KEYS = {"name", "axes", "powers", "margin", "reactivity", "smoothing", "motion"}
 _MOTIONS: dict[str, tuple[type, tuple[str, ...], tuple[str, ...]]] = {
@@ -202,6 +196,7 @@ class Scenario:
         simulator: "mujoco" or "kinematic".
         controller: The free-form ``[controller]`` table.
         controller_params: ``params_factory(**controller)`` when a factory was given.
+        faults: The ``[faults]`` table (:func:`rwoa.faults.faults_from_table`), or None.
     """
 
     name: str
@@ -223,6 +218,7 @@ class Scenario:
     simulator: str
     controller: dict[str, Any] = field(default_factory=dict)
     controller_params: Any = None
+    faults: Faults | None = None
 
     def moving_obstacles(self) -> list[MovingObstacle]:
         """The obstacles with their motion models."""
@@ -462,6 +458,7 @@ def parse_scenario(
         simulator=simulator,
         controller=controller,
         controller_params=controller_params,
+        faults=faults_from_table(data["faults"]) if "faults" in data else None,
     )
 
 

@@ -48,6 +48,40 @@ OUTCOME_COLUMNS = [
 ]
 
 
+def _output_dir(value: str, option: str = "--out") -> Path:
+    """``value`` as a directory to write into, created now (before any simulation), or an
+    InvalidInput naming ``option`` when it is a file or lies under one."""
+    path = Path(value)
+    for parent in (path, *path.parents):
+        if parent.exists() and not parent.is_dir():
+            where = "is a file" if parent == path else f"lies under the file {parent}"
+            raise InvalidInput(option, value, f"a directory path (it {where})")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InvalidInput(option, value, f"a directory that can be created ({exc})") from None
+    return path
+
+
+def _output_file(value: str, option: str) -> Path:
+    """``value`` as a file to write: not a directory, its folder created now."""
+    path = Path(value)
+    if path.is_dir():
+        raise InvalidInput(option, value, "a file path (it is a directory)")
+    _output_dir(str(path.parent), option)
+    return path
+
+
+def _faults(args: argparse.Namespace, base: Any = None) -> Any:
+    """The ``--fault KEY=VALUE`` options applied over ``base`` (a scenario's faults), or
+    ``base`` itself without any."""
+    if not args.fault:
+        return base
+    from rwoa.faults import faults_from_pairs
+
+    return faults_from_pairs(args.fault, base)
+
+
 # --- subcommands ---------------------------------------------------------------------------
 def cmd_robots(args: argparse.Namespace) -> int:
     from rwoa.robot import list_robots
@@ -68,15 +102,18 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from rwoa.scenario_run import run_scenario
+    from rwoa.scenario_run import load, run_scenario
 
+    _output_dir(args.out)
+    scenario = load(args.scenario)
     result = run_scenario(
-        args.scenario,
+        scenario,
         args.method,
         args.sim,
         out_dir=args.out,
         progress=False if args.no_progress else None,
         plots=not args.no_plots,
+        faults=_faults(args, scenario.faults),
     )
     _print_table([result.metrics], OUTCOME_COLUMNS)
     print(f"wrote {Path(args.out) / 'metrics.json'} and trajectory.npz")
@@ -85,12 +122,17 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_paper(args: argparse.Namespace) -> int:
     from rwoa.paper_experiment import run_paper, sweep_paper
+    from rwoa.scenario_run import load
 
+    _output_dir(args.out)
+    scenario = load(args.scenario)
+    faults = _faults(args, scenario.faults)
     sims = ["mujoco", "kinematic"] if args.sim == "both" else [args.sim]
     ok = True
     for sim in sims:
         out = Path(args.out) if len(sims) == 1 else Path(args.out) / sim
-        summary = run_paper(out, args.scenario, sim, progress=False if args.no_progress else None)
+        progress = False if args.no_progress else None
+        summary = run_paper(out, scenario, sim, progress=progress, faults=faults)
         print(f"\nSection VI ({summary['scenario']}, {sim}):")
         _print_table(list(summary["methods"].values()), OUTCOME_COLUMNS)
         outcome = summary["outcome"]
@@ -110,7 +152,15 @@ def cmd_paper(args: argparse.Namespace) -> int:
 def cmd_bench_latency(args: argparse.Namespace) -> int:
     from rwoa.bench.latency import latency_benchmark, print_latency
 
-    counts = [int(v) for v in args.obstacles.split(",") if v.strip()]
+    try:
+        counts = [int(v) for v in args.obstacles.split(",") if v.strip()]
+    except ValueError:
+        counts = []
+    if not counts or min(counts) < 1:
+        raise InvalidInput("--obstacles", args.obstacles, "comma-separated obstacle counts >= 1")
+    _output_file(args.json, "--json")
+    if args.plot is not None:
+        _output_file(args.plot, "--plot")
     result = latency_benchmark(
         args.robot,
         counts,
@@ -133,6 +183,7 @@ def cmd_bench_suite(args: argparse.Namespace) -> int:
     for m in methods:
         if m not in METHOD_CHOICES:
             raise RwoaError(f"--methods: unknown method {m!r}; allowed: {METHOD_CHOICES}")
+    _output_dir(args.out)
     report = run_suite(
         args.scenarios,
         args.seed,
@@ -143,6 +194,7 @@ def cmd_bench_suite(args: argparse.Namespace) -> int:
         simulator=args.sim,
         progress=not args.no_progress,
         quick=args.quick,
+        faults=_faults(args),
     )
     print_report(report)
     return 0
@@ -199,6 +251,19 @@ def cmd_learn_ds(args: argparse.Namespace) -> int:
     return 0
 
 
+FAULT_HELP = (
+    "observation/actuation fault KEY=VALUE (repeatable): noise_m, delay_s, velocity_withheld, "
+    "velocity_error, dropout_s, actuation_scale, actuation_lag_s, seed; the controller then "
+    "sees the obstacles through the tracker (rwoa.faults)"
+)
+
+
+def _add_fault_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--fault", action="append", default=[], metavar="KEY=VALUE", help=FAULT_HELP
+    )
+
+
 # --- parser ---------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -247,6 +312,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    _add_fault_option(p)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser(
@@ -276,6 +342,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--sweep-offset", type=float, default=0.05, help="sweep range [m] (0.05)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+    _add_fault_option(p)
     p.set_defaults(func=cmd_paper)
 
     bench = sub.add_parser(
@@ -320,6 +387,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sim", choices=("mujoco", "kinematic"), default="mujoco", help="simulator")
     p.add_argument("--quick", action="store_true", help="short episodes (3 s), as in CI")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    _add_fault_option(p)
     p.set_defaults(func=cmd_bench_suite)
 
     p = sub.add_parser(

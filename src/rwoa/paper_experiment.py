@@ -22,6 +22,7 @@ from rwoa.obstacles import Motion, MotionState, MovingObstacle
 from rwoa.scenario_run import as_scenario, run_scenario, scenario_params
 
 if TYPE_CHECKING:
+    from rwoa.faults import Faults
     from rwoa.sim.scenario import Scenario
 
 
@@ -51,16 +52,24 @@ def run_paper(
     methods: Sequence[str] = PAPER_METHODS,
     *,
     progress: bool | None = None,
+    faults: Faults | None = None,
 ) -> dict[str, Any]:
     """Section VI: run the three methods, write ``summary.json``, each run's files under
-    ``<out>/<method>/`` and a side-by-side figure. Returns the summary."""
+    ``<out>/<method>/`` and a side-by-side figure. Returns the summary. ``faults``
+    (default: the scenario's): see :func:`rwoa.scenario_run.run_scenario`."""
     loaded = as_scenario(scenario)
     robot = loaded.load_robot()
     results = {}
     for method in methods:
         method_dir = None if out_dir is None else Path(out_dir) / method
         results[method] = run_scenario(
-            loaded, method, simulator, robot=robot, out_dir=method_dir, progress=progress
+            loaded,
+            method,
+            simulator,
+            robot=robot,
+            out_dir=method_dir,
+            progress=progress,
+            faults=faults,
         )
     metrics = {name: result.metrics for name, result in results.items()}
     summary = {
@@ -69,6 +78,9 @@ def run_paper(
         "methods": metrics,
         "outcome": paper_outcome(metrics),
     }
+    applied = faults if faults is not None else loaded.faults
+    if applied is not None:
+        summary["faults"] = applied.to_dict()
     if out_dir is not None:
         from rwoa.viz.plots import plot_comparison
 

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 from rwoa.control import ControllerParams, make_controller
 
 if TYPE_CHECKING:
+    from rwoa.faults import Faults
     from rwoa.robot.model import RobotModel
     from rwoa.sim import Episode
     from rwoa.sim.scenario import Scenario
@@ -55,11 +56,15 @@ def run_scenario(
     out_dir: str | Path | None = None,
     progress: bool | None = None,
     plots: bool = True,
+    faults: Faults | None = None,
 ) -> RunResult:
     """Run ``method`` on ``scenario`` (a Scenario, a path or a shipped name).
 
     With ``out_dir``, writes ``metrics.json``, ``trajectory.npz`` and (``plots``) PNG
-    plots there.
+    plots there. ``faults`` (default: the scenario's ``[faults]`` table, if any) makes
+    the controller see the obstacles through a faulty sensor and a tracker
+    (:mod:`rwoa.faults`); the metrics then also hold ``faults`` (every field) and
+    ``watchdog_steps``.
     """
     from rwoa.sim import compute_metrics, run_episode, save_trajectory, write_metrics
 
@@ -71,8 +76,13 @@ def run_scenario(
         method, robot, scenario.make_ds(), params, target_orientation=setup.target_rotation
     )
     simulator = simulator or scenario.simulator
-    episode = run_episode(robot, controller, setup, simulator, method=method, progress=progress)
+    faults = scenario.faults if faults is None else faults
+    episode = run_episode(
+        robot, controller, setup, simulator, method=method, progress=progress, faults=faults
+    )
     metrics = compute_metrics(episode)
+    if faults is not None:
+        metrics.update(faults=faults.to_dict(), watchdog_steps=episode.watchdog_steps)
     if out_dir is not None:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)

@@ -41,6 +41,7 @@ from rwoa.errors import InvalidInput
 from rwoa.methods import method_names
 
 if TYPE_CHECKING:
+    from rwoa.faults import Faults
     from rwoa.robot.model import RobotModel
 
 DEFAULT_METHODS = method_names()
@@ -56,6 +57,7 @@ class SuiteTask:
     config: SuiteConfig
     methods: tuple[str, ...]
     simulator: str
+    faults: Faults | None = None
 
 
 class ScenarioResult(NamedTuple):
@@ -78,9 +80,16 @@ def _scenario_columns(scenario: GeneratedScenario, method: str, simulator: str) 
     }
 
 
-def run_method(robot: RobotModel, scenario: GeneratedScenario, method: str, simulator: str) -> dict:
-    """One row of ``results.csv``: ``method`` on ``scenario``. An exception inside the
-    run is recorded in the ``error`` column (the suite goes on)."""
+def run_method(
+    robot: RobotModel,
+    scenario: GeneratedScenario,
+    method: str,
+    simulator: str,
+    faults: Faults | None = None,
+) -> dict:
+    """One row of ``results.csv``: ``method`` on ``scenario`` (with ``faults``, if given:
+    :func:`rwoa.scenario_run.run_scenario`). An exception inside the run is recorded in
+    the ``error`` column (the suite goes on)."""
     from rwoa.scenario_run import run_scenario, scenario_params
 
     row = dict.fromkeys(result_columns())
@@ -88,7 +97,9 @@ def run_method(robot: RobotModel, scenario: GeneratedScenario, method: str, simu
     start = time.perf_counter()
     try:
         parsed = scenario.to_scenario(simulator)
-        result = run_scenario(parsed, method, simulator, robot=robot, progress=False, plots=False)
+        result = run_scenario(
+            parsed, method, simulator, robot=robot, progress=False, plots=False, faults=faults
+        )
         row.update(flatten_metrics(result.metrics))
         distance = scenario_params(parsed).influence_distance
         row.update(episode_diagnostics(robot, result.episode, distance))
@@ -103,7 +114,9 @@ def run_method(robot: RobotModel, scenario: GeneratedScenario, method: str, simu
 def run_suite_task(robot: RobotModel, task: SuiteTask) -> ScenarioResult:
     """Worker body: draw scenario ``task.index`` and run every method on it."""
     scenario = generate_scenario(robot, task.seed, task.index, task.config)
-    rows = [run_method(robot, scenario, method, task.simulator) for method in task.methods]
+    rows = [
+        run_method(robot, scenario, method, task.simulator, task.faults) for method in task.methods
+    ]
     return ScenarioResult(scenario, rows)
 
 
@@ -139,6 +152,7 @@ def run_suite(
     progress: bool = True,
     config: SuiteConfig | None = None,
     quick: bool = False,
+    faults: Faults | None = None,
 ) -> dict[str, Any]:
     """Run the randomized suite (see the module notes) and return its report.
 
@@ -153,6 +167,8 @@ def run_suite(
         progress: Show a progress bar (one step per scenario).
         config: How scenarios are drawn and run (default :class:`SuiteConfig`).
         quick: Use ``SuiteConfig.quick()`` (3 s episodes, for CI); not with ``config``.
+        faults: Observation and actuation faults of every run (:mod:`rwoa.faults`), or
+            None; the report records them (``faults``).
 
     Returns:
         The report: ``summary`` (per method), ``by_category``, ``failure_modes``,
@@ -170,7 +186,9 @@ def run_suite(
     config = config if config is not None else (SuiteConfig.quick() if quick else SuiteConfig())
     methods = _check_methods(methods)
     runner = make_backend(backend, workers) if isinstance(backend, str) else backend
-    tasks = [SuiteTask(int(seed), i, config, methods, simulator) for i in range(int(n_scenarios))]
+    tasks = [
+        SuiteTask(int(seed), i, config, methods, simulator, faults) for i in range(int(n_scenarios))
+    ]
     start = time.perf_counter()
     results = runner.map(
         functools.partial(_load_robot, config.robot),
@@ -194,6 +212,7 @@ def run_suite(
         episode_time_s=float(sum(row["wall_time_s"] for row in rows)),
         config=config.to_dict(),
         scenario_stats=scenario_stats(scenarios),
+        faults=None if faults is None else faults.to_dict(),
         files={},
     )
     if out_dir is not None:

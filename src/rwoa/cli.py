@@ -106,17 +106,39 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     _output_dir(args.out)
     scenario = load(args.scenario)
-    result = run_scenario(
-        scenario,
-        args.method,
-        args.sim,
-        out_dir=args.out,
-        progress=False if args.no_progress else None,
-        plots=not args.no_plots,
-        faults=_faults(args, scenario.faults),
-    )
+    window = None
+    if args.view:
+        from rwoa.replay.live import start_view
+
+        window = start_view()
+    try:
+        result = run_scenario(
+            scenario,
+            args.method,
+            args.sim,
+            out_dir=args.out,
+            progress=False if args.no_progress else None,
+            plots=not args.no_plots,
+            faults=_faults(args, scenario.faults),
+            replay=not args.no_replay,
+            view=window,
+        )
+    finally:
+        if window is not None:
+            from rwoa.replay.live import stop_view
+
+            stop_view(window, wait=sys.stdin.isatty())
     _print_table([result.metrics], OUTCOME_COLUMNS)
-    print(f"wrote {Path(args.out) / 'metrics.json'} and trajectory.npz")
+    extra = "" if args.no_replay else " and replay.html"
+    print(f"wrote {Path(args.out) / 'metrics.json'}, trajectory.npz{extra}")
+    return 0
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from rwoa.replay.outputs import replay_command
+
+    for line in replay_command(args.run_dir, args.out, args.video, args.gif, args.fps):
+        print(line)
     return 0
 
 
@@ -132,7 +154,9 @@ def cmd_paper(args: argparse.Namespace) -> int:
     for sim in sims:
         out = Path(args.out) if len(sims) == 1 else Path(args.out) / sim
         progress = False if args.no_progress else None
-        summary = run_paper(out, scenario, sim, progress=progress, faults=faults)
+        summary = run_paper(
+            out, scenario, sim, progress=progress, faults=faults, replay=not args.no_replay
+        )
         print(f"\nSection VI ({summary['scenario']}, {sim}):")
         _print_table(list(summary["methods"].values()), OUTCOME_COLUMNS)
         outcome = summary["outcome"]
@@ -312,8 +336,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--no-replay", action="store_true", help="skip the 3D replay page")
+    p.add_argument(
+        "--view",
+        action="store_true",
+        help="watch the run live in a browser (MeshCat's server; paced to real time)",
+    )
     _add_fault_option(p)
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser(
+        "replay",
+        help="see a run: 3D replay page, video",
+        description="Write a self-contained 3D replay page (--out FILE.html, opens from "
+        "disk), and/or a video rendered offscreen with MuJoCo (--video FILE.mp4, "
+        "--gif FILE.gif), of a run directory (rwoa run --out DIR).",
+    )
+    p.add_argument("run_dir", help="a run directory with trajectory.npz")
+    p.add_argument("--out", default=None, help="the replay page (.html)")
+    p.add_argument("--video", default=None, help="an MP4 video (.mp4)")
+    p.add_argument("--gif", default=None, help="an animated GIF (.gif)")
+    p.add_argument(
+        "--fps",
+        type=float,
+        default=None,
+        help="frames per second of run time (page 50; MP4 30, GIF 33.3; videos >= 30)",
+    )
+    p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser(
         "paper",
@@ -342,6 +391,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--sweep-offset", type=float, default=0.05, help="sweep range [m] (0.05)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+    p.add_argument("--no-replay", action="store_true", help="skip the 3D replay page")
     _add_fault_option(p)
     p.set_defaults(func=cmd_paper)
 

@@ -53,9 +53,11 @@ def run_paper(
     *,
     progress: bool | None = None,
     faults: Faults | None = None,
+    replay: bool = True,
 ) -> dict[str, Any]:
     """Section VI: run the three methods, write ``summary.json``, each run's files under
-    ``<out>/<method>/`` and a side-by-side figure. Returns the summary. ``faults``
+    ``<out>/<method>/``, a side-by-side figure and (``replay``) ``replay.html``, one 3D
+    replay page with the methods switchable (:mod:`rwoa.replay`). Returns the summary. ``faults``
     (default: the scenario's): see :func:`rwoa.scenario_run.run_scenario`."""
     loaded = as_scenario(scenario)
     robot = loaded.load_robot()
@@ -70,6 +72,7 @@ def run_paper(
             out_dir=method_dir,
             progress=progress,
             faults=faults,
+            replay=False,
         )
     metrics = {name: result.metrics for name, result in results.items()}
     summary = {
@@ -94,6 +97,11 @@ def run_paper(
             d_m=params.critical_distance,
             d_i=params.influence_distance,
         )
+        if replay:
+            from rwoa.replay.html import write_replay
+            from rwoa.replay.outputs import REPLAY_FILE
+
+            write_replay([out / m for m in methods], out / REPLAY_FILE, names=list(methods))
     return summary
 
 

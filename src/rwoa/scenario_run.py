@@ -57,14 +57,18 @@ def run_scenario(
     progress: bool | None = None,
     plots: bool = True,
     faults: Faults | None = None,
+    replay: bool = True,
+    view: Any = None,
 ) -> RunResult:
     """Run ``method`` on ``scenario`` (a Scenario, a path or a shipped name).
 
-    With ``out_dir``, writes ``metrics.json``, ``trajectory.npz`` and (``plots``) PNG
-    plots there. ``faults`` (default: the scenario's ``[faults]`` table, if any) makes
-    the controller see the obstacles through a faulty sensor and a tracker
-    (:mod:`rwoa.faults`); the metrics then also hold ``faults`` (every field) and
-    ``watchdog_steps``.
+    With ``out_dir``, writes ``metrics.json``, ``trajectory.npz``, ``replay_scene.json``,
+    (``plots``) PNG plots and (``replay``) ``replay.html``, the 3D replay page
+    (:mod:`rwoa.replay`) there. ``view``: a MeshCat window
+    (:func:`rwoa.replay.live.start_view`) that shows the run while it runs. ``faults``
+    (default: the scenario's ``[faults]`` table, if any) makes the controller see the
+    obstacles through a faulty sensor and a tracker (:mod:`rwoa.faults`); the metrics
+    then also hold ``faults`` (every field) and ``watchdog_steps``.
     """
     from rwoa.sim import compute_metrics, run_episode, save_trajectory, write_metrics
 
@@ -77,8 +81,20 @@ def run_scenario(
     )
     simulator = simulator or scenario.simulator
     faults = scenario.faults if faults is None else faults
+    on_step = None
+    if view is not None:
+        from rwoa.replay.outputs import live_view
+
+        on_step = live_view(view, robot, scenario, setup, params).on_step
     episode = run_episode(
-        robot, controller, setup, simulator, method=method, progress=progress, faults=faults
+        robot,
+        controller,
+        setup,
+        simulator,
+        method=method,
+        progress=progress,
+        faults=faults,
+        on_step=on_step,
     )
     metrics = compute_metrics(episode)
     if faults is not None:
@@ -97,6 +113,13 @@ def run_scenario(
                 d_m=params.critical_distance,
                 d_i=params.influence_distance,
             )
+        from rwoa.replay.outputs import REPLAY_FILE, record_scene
+
+        record_scene(out, scenario, setup, params)
+        if replay:
+            from rwoa.replay.html import write_replay
+
+            write_replay(out, out / REPLAY_FILE)
     return RunResult(metrics, episode)
 
 

@@ -155,8 +155,14 @@ def start_view(out: Any = sys.stdout) -> Any:
     return window
 
 
-def stop_view(window: Any) -> None:
-    """End the MeshCat server that :func:`start_view` started."""
+def stop_view(window: Any, wait: bool = False) -> None:
+    """End the MeshCat server that :func:`start_view` started; with ``wait``, first ask the
+    user to press Enter (the browser keeps the last state until then)."""
+    if wait:
+        try:
+            input("rwoa: the run is over; press Enter to close the live view ")
+        except EOFError:
+            pass
     process = getattr(window, "server_proc", None)
     if process is not None:
         process.terminate()

@@ -18,7 +18,7 @@ its way to the simulator. The simulator and the metrics keep the true obstacles.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
@@ -229,6 +229,7 @@ def run_episode(
     progress: bool | None = None,
     faults: Faults | None = None,
     tracker_params: TrackerParams | None = None,
+    on_step: Callable[[float, np.ndarray, list[Obstacle]], None] | None = None,
 ) -> Episode:
     """Run ``controller`` on ``robot`` in ``simulator`` for ``setup.duration_s``.
 
@@ -249,6 +250,9 @@ def run_episode(
             gets the true snapshots and its command goes to the simulator as it is.
         tracker_params: The tracker's settings with ``faults`` (default:
             ``faults.tracker_params()``, the stated sensor noise).
+        on_step: Called once per control step with ``(t, q, obstacles)``, the true
+            obstacle snapshots, before the timed controller call: ``rwoa run --view``'s
+            live viewer (:mod:`rwoa.replay.live`).
     """
     if isinstance(setup, tuple):
         setup = EpisodeSetup(*setup)
@@ -286,6 +290,9 @@ def run_episode(
             else:
                 obstacles, scale = sensor.snapshots(t)
             q = state.q
+            if on_step is not None:
+                truth = obstacles if sensor is None else [m.at(t) for m in setup.obstacles]
+                on_step(t, q, truth)
             start = time.perf_counter_ns()
             dq_cmd = controller.step(q, t, obstacles, dt)
             step_time_ns[k] = time.perf_counter_ns() - start

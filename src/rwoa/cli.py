@@ -226,22 +226,33 @@ def cmd_bench_suite(args: argparse.Namespace) -> int:
 
 def learn_ds_command(
     demos: str,
-    components: int,
+    components: int | None,
     out: str,
-    objective: str = "likelihood",
+    objective: str | None = None,
     dt: float | None = None,
     plot: str | None = None,
     seed: int = 0,
+    method: str | None = None,
 ) -> dict[str, Any]:
-    """``rwoa learn-ds``: fit SEDS to a demonstration file, save it, return a summary."""
-    from rwoa.ds.demos import estimate_velocities, load_demonstrations, reproduction_errors
-    from rwoa.ds.seds_fit import fit_seds
+    """``rwoa learn-ds``: fit a learner to a demonstration file, save it, return a summary.
 
+    ``method`` None is SEDS when a SEDS option (``components``, ``objective``) is given,
+    else the default learner (:data:`rwoa.ds.learn.DEFAULT_METHOD`).
+    """
+    from rwoa.ds.demos import estimate_velocities, load_demonstrations, reproduction_errors
+    from rwoa.ds.learn import DEFAULT_METHOD, fit_ds
+
+    seds_options = {"n_components": components, "objective": objective, "seed": seed}
+    if method is None:
+        method = "seds" if components is not None or objective is not None else DEFAULT_METHOD
+    options = {k: v for k, v in seds_options.items() if v is not None} if method == "seds" else {}
+    if method != "seds" and (components is not None or objective is not None):
+        raise InvalidInput("--components/--objective", (components, objective), "SEDS only")
     demonstrations = load_demonstrations(demos)
     step = dt if dt is not None else demonstrations.dt
     if step is None:
         raise InvalidInput("dt", None, "--dt [s]: the file has sample indices, not times")
-    model = fit_seds(demonstrations.trajectories, step, components, objective, seed=seed)
+    model = fit_ds(demonstrations.trajectories, step, method, **options)
     path = model.save(out)
     velocities = [estimate_velocities(t, step) for t in demonstrations.trajectories]
     errors = reproduction_errors(
@@ -249,17 +260,19 @@ def learn_ds_command(
     )
     summary = {
         "model": str(path),
+        "method": method,
         "dimension": model.dimension,
-        "components": model.n_components,
-        "objective": objective,
         "dt": step,
         "trajectories": len(demonstrations.trajectories),
         "attractor": model.attractor.tolist(),
-        "final_loss": model.metadata["final_loss"],
-        "iterations": model.metadata["iterations"],
-        "contraction_rate": model.contraction_rate,
         **{name: float(value) for name, value in errors._asdict().items()},
     }
+    if method == "seds":
+        summary["components"] = model.n_components
+        summary["objective"] = model.objective
+        summary["contraction_rate"] = model.contraction_rate
+    keys = ("final_loss", "iterations", "layers", "targets", "final_matching_error")
+    summary.update({key: model.metadata[key] for key in keys if key in model.metadata})
     if plot is not None:
         from rwoa.viz.streamlines import plot_streamlines
 
@@ -269,7 +282,14 @@ def learn_ds_command(
 
 def cmd_learn_ds(args: argparse.Namespace) -> int:
     summary = learn_ds_command(
-        args.demos, args.components, args.out, args.objective, args.dt, args.plot, seed=args.seed
+        args.demos,
+        args.components,
+        args.out,
+        args.objective,
+        args.dt,
+        args.plot,
+        seed=args.seed,
+        method=args.method,
     )
     print(json.dumps(summary, indent=2))
     return 0
@@ -442,21 +462,28 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "learn-ds",
-        help="learn a stable DS (SEDS) from demonstrations",
-        description="Fit SEDS to demonstrations (CSV or NPZ) and save the model.",
+        help="learn a stable DS from demonstrations",
+        description="Fit a stable DS (diffeomorphic by default, or SEDS) to demonstrations "
+        "(CSV or NPZ) and save the model (the file names its learner).",
     )
     p.add_argument("demos", help="demonstrations: CSV (id, t, x, y[, z]) or NPZ")
-    p.add_argument("--components", type=int, required=True, help="Gaussian components K")
+    p.add_argument(
+        "--method",
+        choices=("diffeomorphic", "seds"),
+        default=None,
+        help="learner (default diffeomorphic; seds when --components or --objective is given)",
+    )
+    p.add_argument("--components", type=int, default=None, help="SEDS: Gaussians K (default 6)")
     p.add_argument("--out", required=True, help="output model .npz")
     p.add_argument(
         "--objective",
         choices=("likelihood", "mse"),
-        default="likelihood",
+        default=None,
         help="SEDS objective (default likelihood)",
     )
     p.add_argument("--dt", type=float, default=None, help="sample period [s] if not in the file")
     p.add_argument("--plot", default=None, help="streamline plot PNG")
-    p.add_argument("--seed", type=int, default=0, help="seed of the EM initialization")
+    p.add_argument("--seed", type=int, default=0, help="SEDS: seed of the EM initialization")
     p.set_defaults(func=cmd_learn_ds)
     return parser
 

@@ -336,6 +336,33 @@ def reproduction_errors(
     )
 
 
+def nearest_point_error(
+    ds: DynamicalSystem,
+    trajectories: Sequence[np.ndarray],
+    dts: Sequence[float],
+    horizon: float = 2.0,
+) -> np.ndarray:
+    """Per demonstration (n,): the mean distance [m] from its samples to the nearest point
+    of the reproduction started at its first sample.
+
+    Each reproduction is integrated (RK4) with the demonstration's ``dt`` for ``horizon``
+    times its number of samples, so that a reproduction slower than the demonstration is
+    not cut short: the measure is of the path, not its timing. Divide by the extent
+    (:func:`rwoa.ds.seds_fit.common_target`) for the relative error.
+    """
+    if len(trajectories) != len(dts) or not trajectories:
+        raise InvalidInput("trajectories", len(trajectories), "as many trajectories as dts (>= 1)")
+    horizon = positive_scalar("horizon", horizon)
+    errors = np.empty(len(trajectories))
+    for index, (trajectory, dt) in enumerate(zip(trajectories, dts, strict=True)):
+        trajectory = finite_array(f"trajectories[{index}]", trajectory)
+        steps = int(np.ceil(horizon * len(trajectory)))
+        path = rollout(ds, trajectory[:1], dt, steps)[0]  # (steps + 1, d)
+        gaps = np.linalg.norm(trajectory[:, None, :] - path[None, :, :], axis=-1)  # (T, S)
+        errors[index] = gaps.min(axis=1).mean()
+    return errors
+
+
 class Convergence(NamedTuple):
     """Result of integrating a DS from many starts."""
 

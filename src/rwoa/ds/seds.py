@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from rwoa._validate import finite_array
+from rwoa.ds._model_file import read_model, write_model
 from rwoa.errors import InvalidInput
 
 OBJECTIVES = ("likelihood", "mse")
@@ -221,62 +222,35 @@ class SEDS:
         return np.exp(log_h - np.maximum.reduce(log_h, axis=-1, keepdims=True))
 
     def save(self, path: str | Path) -> Path:
-        """Write the model to ``path`` (``.npz``, no pickles); returns the path written."""
-        path = Path(path)
-        if path.suffix != ".npz":
-            path = path.with_name(path.name + ".npz")
-        np.savez(
-            path,
-            format_version=np.array(FORMAT_VERSION),
-            d=np.array(self.dimension),
-            attractor=self.attractor,
-            priors=self.priors,
-            position_means=self.position_means,
-            position_covariances=self.position_covariances,
-            matrices=self.matrices,
-            velocity_covariances=self.velocity_covariances,
-            means=self.means,
-            covariances=self.covariances,
-            objective=np.array(self.objective),
-            metadata=np.array(json.dumps(dict(self.metadata))),
-        )
-        return path
+        """Write the model to ``path`` (``.npz``, no pickles); returns the path written.
+
+        Besides the fields, the file holds ``d`` and the joint GMM (``means``,
+        ``covariances``) for other tools.
+        """
+        arrays = {name: getattr(self, name) for name in _STORED}
+        arrays.update(d=self.dimension, means=self.means, covariances=self.covariances)
+        return write_model(path, LEARNER, FORMAT_VERSION, arrays, self.metadata)
 
     @classmethod
     def load(cls, path: str | Path) -> SEDS:
-        """Read a model written by :meth:`save`; checks the stability conditions again."""
-        try:
-            archive = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise InvalidInput("path", str(path), "a readable .npz written by SEDS.save") from exc
-        with archive:
-            required = (
-                "format_version",
-                "attractor",
-                "priors",
-                "position_means",
-                "position_covariances",
-                "matrices",
-                "velocity_covariances",
-                "objective",
-                "metadata",
-            )
-            missing = [name for name in required if name not in archive.files]
-            if missing:
-                raise InvalidInput("path", str(path), f"an SEDS archive; missing {missing}")
-            version = int(archive["format_version"])
-            if version != FORMAT_VERSION:
-                raise InvalidInput("format_version", version, f"{FORMAT_VERSION}")
-            return cls(
-                attractor=archive["attractor"],
-                priors=archive["priors"],
-                position_means=archive["position_means"],
-                position_covariances=archive["position_covariances"],
-                matrices=archive["matrices"],
-                velocity_covariances=archive["velocity_covariances"],
-                objective=str(archive["objective"]),
-                metadata=json.loads(str(archive["metadata"])),
-            )
+        """Read a model written by :meth:`save`; checks the stability conditions again.
+
+        Files written before model files named their learner are read too.
+        """
+        arrays, metadata = read_model(path, LEARNER, FORMAT_VERSION, _STORED, legacy=True)
+        return cls(**{**arrays, "objective": str(arrays["objective"])}, metadata=metadata)
+
+
+LEARNER = "seds"
+_STORED = (
+    "attractor",
+    "priors",
+    "position_means",
+    "position_covariances",
+    "matrices",
+    "velocity_covariances",
+    "objective",
+)
 
 
 def load_seds(path: str | Path) -> SEDS:
@@ -295,4 +269,4 @@ def _cholesky_or_raise(field_name: str, covariances: np.ndarray) -> np.ndarray:
         ) from exc
 
 
-__all__ = ["FORMAT_VERSION", "OBJECTIVES", "SEDS", "load_seds"]
+__all__ = ["FORMAT_VERSION", "LEARNER", "OBJECTIVES", "SEDS", "load_seds"]

@@ -49,12 +49,12 @@ def training_data(
     With more than ``max_samples`` samples in all, each trajectory is subsampled evenly.
     """
     dt = positive_scalar("dt", dt)
-    arrays = _trajectory_list("trajectories", trajectories)
+    arrays = trajectory_list("trajectories", trajectories)
     d = arrays[0].shape[1]
     if velocities is None:
         velocity_arrays = [estimate_velocities(a, dt) for a in arrays]
     else:
-        velocity_arrays = _trajectory_list("velocities", velocities, minimum_length=1)
+        velocity_arrays = trajectory_list("velocities", velocities, minimum_length=1)
         if len(velocity_arrays) != len(arrays):
             raise InvalidInput(
                 "velocities",
@@ -64,19 +64,7 @@ def training_data(
         for i, (a, v) in enumerate(zip(arrays, velocity_arrays, strict=True)):
             if v.shape != a.shape:
                 raise InvalidInput(f"velocities[{i}]", v.shape, f"the trajectory's shape {a.shape}")
-    tolerance = positive_scalar("target_tolerance", target_tolerance)
-    ends = np.stack([a[-1] for a in arrays])  # (n, d)
-    attractor = ends.mean(axis=0)
-    extent = max(float(np.linalg.norm(a - attractor, axis=1).max()) for a in arrays)
-    end_distances = np.linalg.norm(ends - attractor, axis=1)
-    if extent == 0.0 or end_distances.max() > tolerance * extent:
-        worst = int(end_distances.argmax())
-        raise InvalidInput(
-            "trajectories",
-            f"trajectory {worst} ends {end_distances[worst]:.3g} from the mean end point "
-            f"(extent {extent:.3g})",
-            f"trajectories ending at a common target (within {tolerance:g} x extent)",
-        )
+    attractor, _ = common_target(arrays, target_tolerance)
     total = sum(a.shape[0] for a in arrays)
     if max_samples is not None and total > max_samples:
         fraction = max_samples / total
@@ -90,9 +78,35 @@ def training_data(
     return TrainingData(attractor, positions.reshape(-1, d), np.concatenate(velocity_arrays))
 
 
-def _trajectory_list(
+def common_target(
+    trajectories: Sequence[np.ndarray], target_tolerance: float = 0.05
+) -> tuple[np.ndarray, float]:
+    """The mean end point ``x*`` (d,) [m] of checked trajectories and their extent [m].
+
+    The extent is the largest distance of a sample to ``x*``; every trajectory must end
+    within ``target_tolerance`` times it of ``x*``.
+    """
+    tolerance = positive_scalar("target_tolerance", target_tolerance)
+    ends = np.stack([a[-1] for a in trajectories])  # (n, d)
+    attractor = ends.mean(axis=0)
+    extent = max(float(np.linalg.norm(a - attractor, axis=1).max()) for a in trajectories)
+    end_distances = np.linalg.norm(ends - attractor, axis=1)
+    if extent == 0.0 or end_distances.max() > tolerance * extent:
+        worst = int(end_distances.argmax())
+        raise InvalidInput(
+            "trajectories",
+            f"trajectory {worst} ends {end_distances[worst]:.3g} from the mean end point "
+            f"(extent {extent:.3g})",
+            f"trajectories ending at a common target (within {tolerance:g} x extent)",
+        )
+    return attractor, extent
+
+
+def trajectory_list(
     name: str, trajectories: Sequence[np.ndarray], minimum_length: int = 2
 ) -> list[np.ndarray]:
+    """Check ``trajectories`` (a list of (T_i, d) arrays, or one (n, T, d) / (T, d) array):
+    finite, at least ``minimum_length`` samples each, all of one dimension ``d``."""
     if isinstance(trajectories, np.ndarray) and trajectories.dtype != object:
         trajectories = list(trajectories) if trajectories.ndim == 3 else [trajectories]
     try:
@@ -317,4 +331,4 @@ def _residual_covariances(
     return scatter / h.sum(axis=0)[:, None, None] + floor * np.eye(d)
 
 
-__all__ = ["TrainingData", "fit_seds", "training_data"]
+__all__ = ["TrainingData", "common_target", "fit_seds", "training_data", "trajectory_list"]

@@ -1,0 +1,59 @@
+"""The ``.npz`` file of a learned DS: arrays, a ``learner`` name, a ``format_version``
+and JSON ``metadata`` (no pickles). Shared by every learner's ``save`` / ``load``."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rwoa.errors import InvalidInput
+
+
+def write_model(
+    path: str | Path,
+    learner: str,
+    version: int,
+    arrays: Mapping[str, Any],
+    metadata: Mapping[str, Any],
+) -> Path:
+    """Write ``arrays`` to ``path`` (``.npz`` appended if missing); returns the path."""
+    path = Path(path)
+    if path.suffix != ".npz":
+        path = path.with_name(path.name + ".npz")
+    np.savez(
+        path,
+        learner=np.array(learner),
+        format_version=np.array(version),
+        metadata=np.array(json.dumps(dict(metadata))),
+        **{name: np.asarray(value) for name, value in arrays.items()},
+    )
+    return path
+
+
+def read_model(
+    path: str | Path, learner: str, version: int, required: tuple[str, ...], legacy: bool = False
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """The ``required`` arrays and the metadata of a file written by :func:`write_model`.
+
+    ``legacy``: accept a file without a ``learner`` entry (written before it existed).
+    """
+    try:
+        archive = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise InvalidInput("path", str(path), f"a readable .npz ({learner} model)") from exc
+    with archive:
+        if "learner" in archive.files and str(archive["learner"]) != learner:
+            raise InvalidInput("learner", str(archive["learner"]), learner)
+        names = ("format_version", "metadata", *required) + (() if legacy else ("learner",))
+        missing = [name for name in names if name not in archive.files]
+        if missing:
+            raise InvalidInput("path", str(path), f"a {learner} model file; missing {missing}")
+        found = int(archive["format_version"])
+        if found != version:
+            raise InvalidInput("format_version", found, f"{version}")
+        arrays = {name: archive[name] for name in required}
+        return arrays, json.loads(str(archive["metadata"]))

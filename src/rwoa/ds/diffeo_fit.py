@@ -1,0 +1,324 @@
+"""Fitting a :class:`rwoa.ds.diffeo.DiffeomorphicDS`: greedy diffeomorphic matching.
+
+After Perrin & Schlehuber-Caissier (Systems & Control Letters 96, 2016), Algorithm 1:
+
+1. Work in normalized coordinates ``z = (x - x*) / extent`` (``x*`` the mean end point,
+   the extent the largest distance of a sample to it) on the mean demonstration (the
+   demonstrations resampled to a common length and averaged sample by sample).
+2. Targets: a sample with arc length ``L`` left of the total ``L_0`` should map to
+   ``u l L / L_0``, on the segment from the target along ``u``, the direction of the
+   start, of length ``l``: the start's distance (``"chord"``) or ``L_0`` (``"arc"``).
+3. Greedy matching: at each step take the sample farthest from its (current) goal, ``p``,
+   and its move ``e`` to the goal; add the layer ``z + exp(-rho^2 |z - p|^2) beta e``
+   whose width (from a geometric grid) minimizes the summed squared distance of all
+   samples to their goals, with ``beta = min(step_fraction, safety / (|e| rho sqrt(2/e)))``
+   so that every layer is invertible with margin (``|v| rho sqrt(2/e) <= safety < 1``).
+   The goals go from the samples to the targets in ``stages`` equal steps (a homotopy,
+   which keeps each stage's deformation small); a stage ends after its share of
+   ``max_layers`` or when every sample is within ``tolerance`` of its goal.
+4. Speed profile: the demonstrations' speed in ``phi`` coordinates, averaged over bins
+   of the distance left to ``phi(x*)``, floored at ``speed_floor`` times its mean; beyond
+   the data it is the mean speed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from rwoa._validate import positive_scalar
+from rwoa.ds.demos import nearest_point_error
+from rwoa.ds.diffeo import GRADIENT_BOUND, DiffeomorphicDS
+from rwoa.ds.seds_fit import common_target, trajectory_list
+from rwoa.errors import InvalidInput
+
+
+def _positive_int(name: str, value: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise InvalidInput(name, value, "an integer >= 1")
+    return int(value)
+
+
+def _fraction(name: str, value: float) -> float:
+    number = positive_scalar(name, value)
+    if number >= 1.0:
+        raise InvalidInput(name, value, "a number in (0, 1)")
+    return number
+
+
+def arc_length_left(trajectory: np.ndarray) -> np.ndarray:
+    """Arc length (T,) [m] from each sample of ``trajectory`` (T, d) to its last sample."""
+    steps = np.linalg.norm(np.diff(trajectory, axis=0), axis=1)  # (T - 1,)
+    return np.concatenate([np.cumsum(steps[::-1])[::-1], [0.0]])
+
+
+def _even_in_arc_length(left: np.ndarray, count: int) -> np.ndarray:
+    """Indices (<= count,) of samples spread evenly in arc length."""
+    wanted = np.linspace(left[0], 0.0, count)
+    indices = np.searchsorted(-left, -wanted, side="left").clip(0, left.size - 1)
+    return np.unique(indices)
+
+
+def _match(
+    points: np.ndarray,
+    targets: np.ndarray,
+    max_layers: int,
+    tolerance: float,
+    step_fraction: float,
+    safety: float,
+    widths: np.ndarray,
+) -> Layers:
+    """Greedy matching (module doc, step 3) of ``points`` (N, d) to ``targets`` (N, d)."""
+    current = points.copy()  # (N, d)
+    rho2 = widths**2  # (R,)
+    limit = safety / (widths * GRADIENT_BOUND)  # (R,): the largest |v| allowed per width
+    centers, displacements, chosen = [], [], []
+    for _ in range(max_layers):
+        errors = targets - current
+        norms = np.linalg.norm(errors, axis=1)
+        worst = int(norms.argmax())
+        if norms[worst] <= tolerance:
+            break
+        center = current[worst].copy()
+        steps = np.minimum(step_fraction, limit / norms[worst])[:, None] * errors[worst]  # (R, d)
+        kernels = np.exp(-rho2[:, None] * np.sum((current - center) ** 2, axis=1))  # (R, N)
+        moved = current + kernels[..., None] * steps[:, None, :]  # (R, N, d)
+        best = int(np.sum((targets - moved) ** 2, axis=(1, 2)).argmin())
+        current = moved[best]
+        centers.append(center)
+        displacements.append(steps[best])
+        chosen.append(widths[best])
+    d = points.shape[1]
+    return Layers(
+        np.asarray(centers).reshape(-1, d),
+        np.asarray(displacements).reshape(-1, d),
+        np.asarray(chosen, dtype=float),
+        current,
+    )
+
+
+class Layers(NamedTuple):
+    """Local translations found by :func:`_match`, in normalized units."""
+
+    centers: np.ndarray  # (K, d)
+    displacements: np.ndarray  # (K, d)
+    widths: np.ndarray  # (K,) rho
+    matched: np.ndarray  # (N, d): the matched points after the K layers
+
+
+def _speed_profile(
+    images: list[np.ndarray], target_image: np.ndarray, dt: float, bins: int, floor: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Knots (M,) [m] and speeds (M,) [m/s] of ``s(r)`` (module doc, step 4)."""
+    distances, speeds = [], []
+    for image in images:  # each (T, d) [m]
+        middle = 0.5 * (image[1:] + image[:-1])
+        distances.append(np.linalg.norm(middle - target_image, axis=1))
+        speeds.append(np.linalg.norm(np.diff(image, axis=0), axis=1) / dt)
+    distance, speed = np.concatenate(distances), np.concatenate(speeds)
+    mean_speed = float(speed.mean())
+    largest = float(distance.max())
+    knots = np.linspace(0.0, largest, bins)
+    index = np.clip(np.rint(distance / largest * (bins - 1)).astype(int), 0, bins - 1)
+    totals = np.bincount(index, weights=speed, minlength=bins)
+    counts = np.bincount(index, minlength=bins)
+    filled = counts > 0
+    profile = np.interp(knots, knots[filled], totals[filled] / counts[filled])
+    profile = np.maximum(profile, floor * mean_speed)
+    return np.append(knots, 2.0 * largest), np.append(profile, mean_speed)
+
+
+def _straight_targets(curve: np.ndarray, count: int, chord: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` samples (N, d) of ``curve`` (T, d, ending near 0) spread in arc length, and
+    their targets (N, d) on a straight segment to 0 (module doc, step 2)."""
+    left = arc_length_left(curve)
+    keep = _even_in_arc_length(left, count)
+    length = np.linalg.norm(curve[0]) if chord else left[0]
+    direction = curve[0] / np.linalg.norm(curve[0])
+    return curve[keep], direction * (length * left[keep] / left[0])[:, None]
+
+
+TARGETS = ("best", "chord", "arc")
+
+
+def fit_diffeomorphic(
+    trajectories: Sequence[np.ndarray],
+    dt: float,
+    *,
+    targets: str = "best",
+    max_layers: int = 1000,
+    stages: int = 5,
+    samples_per_trajectory: int = 150,
+    step_fraction: float = 0.5,
+    safety: float = 0.7,
+    tolerance: float = 0.001,
+    smallest_width: float = 0.02,
+    largest_width: float = 1.0,
+    n_widths: int = 16,
+    profile_bins: int = 25,
+    speed_floor: float = 0.2,
+    smoothing: float = 0.02,
+    target_tolerance: float = 0.05,
+) -> DiffeomorphicDS:
+    """Learn a globally stable DS from demonstrations by diffeomorphic matching.
+
+    Args:
+        trajectories: positions (T_i, d) [m] of each demonstration, ending at the target.
+        dt: sampling period [s] (for the speed profile).
+        targets: the straight segment the mean demonstration is matched to: ``"chord"``
+            (as long as the distance from its start to the target), ``"arc"`` (as long as
+            its path), or ``"best"``: fit both, keep the one whose reproductions of the
+            demonstrations are closer (:func:`rwoa.ds.demos.nearest_point_error`).
+        max_layers: K, the most local translations in ``phi``.
+        stages: the targets are approached in this many equal steps (a homotopy from the
+            demonstration to the segment), each with ``max_layers / stages`` layers.
+        samples_per_trajectory: samples of the mean demonstration matched (spread evenly
+            in arc length).
+        step_fraction: beta, the share of the worst sample's error one layer removes.
+        safety: the bound on ``|v_i| rho_i sqrt(2/e)`` (< 1: each layer's Jacobian
+            determinant is >= 1 - safety).
+        tolerance: a stage ends when every sample is this close to its target
+            (normalized units: a fraction of the extent).
+        smallest_width, largest_width, n_widths: the geometric grid of kernel widths
+            ``1 / rho`` (fractions of the extent) tried at every step.
+        profile_bins: knots of the speed profile over the data's distances.
+        speed_floor: the profile's floor, as a fraction of the mean speed.
+        smoothing: r0, as a fraction of the extent.
+        target_tolerance: how far, relative to the extent, the end points may lie from
+            their mean.
+
+    Returns:
+        The fitted :class:`DiffeomorphicDS`; ``metadata`` holds the fit's figures.
+    """
+    if targets not in TARGETS:
+        raise InvalidInput("targets", targets, f"one of {TARGETS}")
+    dt = positive_scalar("dt", dt)
+    arrays = trajectory_list("trajectories", trajectories)
+    attractor, extent = common_target(arrays, target_tolerance)
+    if extent == 0.0:
+        raise InvalidInput("trajectories", "demonstrations that do not move", "motions")
+    step_fraction = positive_scalar("step_fraction", step_fraction)
+    if step_fraction > 1.0:
+        raise InvalidInput("step_fraction", step_fraction, "a number in (0, 1]")
+    smallest = positive_scalar("smallest_width", smallest_width)
+    largest = positive_scalar("largest_width", largest_width)
+    if largest < smallest:
+        raise InvalidInput("largest_width", largest_width, f">= smallest_width ({smallest})")
+    bins = _positive_int("profile_bins", profile_bins)
+    if bins < 2:
+        raise InvalidInput("profile_bins", profile_bins, "an integer >= 2")
+    settings = MatchSettings(
+        max_layers=_positive_int("max_layers", max_layers),
+        stages=_positive_int("stages", stages),
+        samples=_positive_int("samples_per_trajectory", samples_per_trajectory),
+        step_fraction=step_fraction,
+        safety=_fraction("safety", safety),
+        tolerance=positive_scalar("tolerance", tolerance),
+        widths=1.0 / np.geomspace(smallest, largest, _positive_int("n_widths", n_widths)),
+    )
+    normalized = [(a - attractor) / extent for a in arrays]
+    length = min(len(a) for a in normalized)
+    mean = np.mean(
+        [a[np.linspace(0, len(a) - 1, length).round().astype(int)] for a in normalized], axis=0
+    )  # (T, d): the mean demonstration, resampled by index
+    if np.linalg.norm(mean[0]) == 0.0 or arc_length_left(mean)[0] == 0.0:
+        raise InvalidInput("trajectories", "a mean demonstration starting at its end", "motions")
+    speed_floor = _fraction("speed_floor", speed_floor)
+    smoothing = positive_scalar("smoothing", smoothing)
+    candidates = []
+    for chord in (True, False) if targets == "best" else (targets == "chord",):
+        layers, points, goal = _match_in_stages(mean, chord, settings)
+        shape_only = DiffeomorphicDS(
+            attractor=attractor,
+            centers=attractor + extent * layers.centers,
+            displacements=extent * layers.displacements,
+            widths=layers.widths / extent,
+            knots=np.zeros(1),
+            speeds=np.ones(1),
+            smoothing=extent,
+        )
+        images = [shape_only.transform(a) for a in arrays]
+        knots, speeds = _speed_profile(
+            images, shape_only.transform(attractor), dt, bins, speed_floor
+        )
+        metadata = {
+            "learner": "diffeomorphic",
+            "dt": dt,
+            "n_trajectories": len(arrays),
+            "n_samples": int(points.shape[0]),
+            "extent": extent,
+            "layers": int(layers.widths.size),
+            "max_layers": settings.max_layers,
+            "stages": settings.stages,
+            "targets": "chord" if chord else "arc",
+            "initial_matching_error": float(np.mean(np.linalg.norm(goal - points, axis=1))),
+            "final_matching_error": float(np.mean(np.linalg.norm(goal - layers.matched, axis=1))),
+            "safety": settings.safety,
+        }
+        model = DiffeomorphicDS(
+            attractor=attractor,
+            centers=shape_only.centers,
+            displacements=shape_only.displacements,
+            widths=shape_only.widths,
+            knots=knots,
+            speeds=speeds,
+            smoothing=smoothing * extent,
+            metadata=metadata,
+        )
+        candidates.append(model)
+    if len(candidates) == 1:
+        return candidates[0]
+    errors = [float(nearest_point_error(m, arrays, [dt] * len(arrays)).mean()) for m in candidates]
+    best = candidates[int(np.argmin(errors))]
+    metadata = {
+        **best.metadata,
+        "candidate_errors": dict(zip(("chord", "arc"), errors, strict=True)),
+    }
+    return dataclasses.replace(best, metadata=metadata)
+
+
+class MatchSettings(NamedTuple):
+    """The greedy matching's settings (see :func:`fit_diffeomorphic`)."""
+
+    max_layers: int
+    stages: int
+    samples: int
+    step_fraction: float
+    safety: float
+    tolerance: float  # normalized units
+    widths: np.ndarray  # (R,) rho, normalized units
+
+
+def _match_in_stages(
+    mean: np.ndarray, chord: bool, settings: MatchSettings
+) -> tuple[Layers, np.ndarray, np.ndarray]:
+    """Match ``mean`` (T, d) to its straight segment through ``settings.stages`` goals:
+    returns the layers, the matched samples (N, d) and their targets (N, d)."""
+    points, targets = _straight_targets(mean, settings.samples, chord)
+    parts, current = [], points
+    for stage in range(1, settings.stages + 1):
+        goal = points + stage / settings.stages * (targets - points)
+        part = _match(
+            current,
+            goal,
+            settings.max_layers // settings.stages,
+            settings.tolerance,
+            settings.step_fraction,
+            settings.safety,
+            settings.widths,
+        )
+        parts.append(part)
+        current = part.matched
+    layers = Layers(
+        np.concatenate([part.centers for part in parts]),
+        np.concatenate([part.displacements for part in parts]),
+        np.concatenate([part.widths for part in parts]),
+        current,
+    )
+    return layers, points, targets
+
+
+__all__ = ["TARGETS", "arc_length_left", "fit_diffeomorphic"]

@@ -199,6 +199,30 @@ def cmd_bench_latency(args: argparse.Namespace) -> int:
     return 0
 
 
+def _oracle_params(args: argparse.Namespace) -> Any:
+    from rwoa.bench.oracle import OracleParams
+
+    return OracleParams(budget_s=args.budget_s)
+
+
+def cmd_bench_oracle(args: argparse.Namespace) -> int:
+    from rwoa.bench.oracle_report import print_oracle
+    from rwoa.bench.oracle_run import run_oracle
+
+    _output_dir(args.out)
+    report = run_oracle(
+        args.scenarios,
+        args.seed,
+        args.out,
+        params=_oracle_params(args),
+        backend=args.backend,
+        workers=args.workers,
+        progress=not args.no_progress,
+    )
+    print_oracle(report)
+    return 0
+
+
 def cmd_bench_suite(args: argparse.Namespace) -> int:
     from rwoa.bench.report import print_report
     from rwoa.bench.suite import run_suite
@@ -219,6 +243,7 @@ def cmd_bench_suite(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         quick=args.quick,
         faults=_faults(args),
+        oracle=_oracle_params(args) if args.oracle else None,
     )
     print_report(report)
     return 0
@@ -457,8 +482,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sim", choices=("mujoco", "kinematic"), default="mujoco", help="simulator")
     p.add_argument("--quick", action="store_true", help="short episodes (3 s), as in CI")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument(
+        "--oracle",
+        action="store_true",
+        help="also run the oracle (rwoa bench oracle) and add its section to report.md",
+    )
+    p.add_argument(
+        "--budget-s", type=float, default=60.0, help="oracle search budget per scenario [s]"
+    )
     _add_fault_option(p)
     p.set_defaults(func=cmd_bench_suite)
+
+    p = bsub.add_parser(
+        "oracle",
+        help="offline trajectory search per suite scenario: feasible or unknown",
+        description="For each suite scenario, search a joint trajectory with full knowledge "
+        "of the obstacles' motion (position, velocity, acceleration limits), replay it at "
+        "physics rate in the kinematic simulator, and label the scenario feasible (verified) "
+        "or unknown; writes oracle.csv and oracle.json.",
+    )
+    p.add_argument("--scenarios", type=int, default=200, help="number of scenarios")
+    p.add_argument("--seed", type=int, default=0, help="suite seed (the suite's scenarios)")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--budget-s", type=float, default=60.0, help="search budget per scenario [s]")
+    p.add_argument(
+        "--backend", choices=("local", "ray"), default="local", help="local processes or Ray"
+    )
+    p.add_argument("--workers", type=int, default=None, help="parallel workers (default: CPUs)")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.set_defaults(func=cmd_bench_oracle)
 
     p = sub.add_parser(
         "learn-ds",

@@ -237,6 +237,10 @@ def report_markdown(report: dict[str, Any]) -> str:
                 f"| {f['scenario_id']} | {f['category']} | {f['what']} | "
                 f"{_fmt(f['min_clearance_m'], 3)} |"
             )
+    if report.get("oracle"):  # rwoa bench suite --oracle: the oracle's section
+        from rwoa.bench.oracle_report import oracle_markdown
+
+        lines += oracle_markdown(report["oracle"])
     lines += [
         "",
         "Replay one: `rwoa run scenarios/<id>.toml --method <method> --out DIR` "

@@ -35,12 +35,13 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 from rwoa.bench.backends import Backend, default_workers, make_backend
 from rwoa.bench.diagnosis import episode_diagnostics, failure_mode
 from rwoa.bench.generate import GeneratedScenario, SuiteConfig, generate_scenario
-from rwoa.bench.report import scenario_stats, summarize, write_suite
+from rwoa.bench.report import is_success, scenario_stats, summarize, write_suite
 from rwoa.bench.results import flatten_metrics, result_columns, sort_rows
 from rwoa.errors import InvalidInput
 from rwoa.methods import method_names
 
 if TYPE_CHECKING:
+    from rwoa.bench.oracle import OracleParams
     from rwoa.faults import Faults
     from rwoa.robot.model import RobotModel
 
@@ -153,6 +154,7 @@ def run_suite(
     config: SuiteConfig | None = None,
     quick: bool = False,
     faults: Faults | None = None,
+    oracle: OracleParams | None = None,
 ) -> dict[str, Any]:
     """Run the randomized suite (see the module notes) and return its report.
 
@@ -169,6 +171,8 @@ def run_suite(
         quick: Use ``SuiteConfig.quick()`` (3 s episodes, for CI); not with ``config``.
         faults: Observation and actuation faults of every run (:mod:`rwoa.faults`), or
             None; the report records them (``faults``).
+        oracle: Also run the oracle with these settings (:mod:`rwoa.bench.oracle_run`;
+            ``oracle.csv``, ``oracle.json``, report entry ``oracle``), or None.
 
     Returns:
         The report: ``summary`` (per method), ``by_category``, ``failure_modes``,
@@ -215,6 +219,22 @@ def run_suite(
         faults=None if faults is None else faults.to_dict(),
         files={},
     )
+    if oracle is not None:  # the oracle's own run; its comparison with every method
+        from rwoa.bench.oracle_report import compare_methods
+        from rwoa.bench.oracle_run import run_oracle
+
+        found = run_oracle(
+            n_scenarios,
+            seed,
+            out_dir,
+            params=oracle,
+            config=config,
+            backend=runner,
+            progress=progress,
+        )
+        report["oracle"] = dict(
+            found, comparison=compare_methods(found["rows"], rows, methods, is_success)
+        )
     if out_dir is not None:
         report["files"] = write_suite(out_dir, report, rows, scenarios)
     report["rows"] = rows

@@ -51,3 +51,23 @@ def nonnegative_scalar(field: str, value: float) -> float:
     if not (number >= 0.0 and math.isfinite(number)):
         raise InvalidInput(field, value, "a finite number >= 0")
     return number
+
+
+def table_types(table: dict, factory: object, path: str) -> None:
+    """Check a file's table against a dataclass ``factory``'s field annotations before it
+    is called: a bool only for a ``bool`` field (TOML's ``true`` is not 1.0), a string
+    only for a ``str`` field; errors name ``path.<key>``. Other fields and non-dataclass
+    factories are left to the factory."""
+    annotations = {
+        f.name: str(f.type) for f in getattr(factory, "__dataclass_fields__", {}).values()
+    }
+    for key, value in table.items():
+        annotation = annotations.get(key)
+        if annotation is None:
+            continue
+        if isinstance(value, bool) and "bool" not in annotation:
+            raise InvalidInput(f"{path}.{key}", value, f"a value of type {annotation}, not a bool")
+        if isinstance(value, str) and "str" not in annotation:
+            raise InvalidInput(
+                f"{path}.{key}", value, f"a value of type {annotation}, not a string"
+            )

@@ -40,7 +40,7 @@ def _vector3(field_name: str, value: ArrayLike) -> np.ndarray:
 def _orientation(value: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A quaternion ``(w, x, y, z)`` or a rotation matrix -> (quaternion with ``w >= 0``,
     rotation matrix (3, 3)); the one convention of every class here."""
-    rotation = as_rotation_matrix(value)
+    rotation = as_rotation_matrix(finite_array("orientation", value))
     return matrix_to_quat_wxyz(rotation), rotation
 
 
@@ -50,6 +50,12 @@ AXIS_RANGE = (1e-9, 1e9)
 """Allowed semi-axes ``a`` and margin-scaled ``eta a`` [m]. Outside it the kernels' powers
 of ``x~ / a`` and the gradient (about ``x~ / a^2``) leave the float range: axes of 1e-310 m
 5 m away, or 1e300 m near the hand, gave NaN commands."""
+MAX_POWER = 64
+"""Largest exponent ``p_i`` (Eq 5) accepted. The kernels raise ``x~ / a`` to ``2 p - 1`` by
+``p - 1`` multiplications (far cheaper than a float power at the usual p of 1 to 4), so a
+call costs in proportion to p: ``powers = 10**8`` took 0.5 s. Up to 64 the cost stays
+that of a few dozen multiplications, and a superquadric of p = 64 is already a box with
+rounded edges of about 1 % of its size."""
 MAX_SPEED = 1e9
 """Allowed ``|v_i|`` [m/s] and ``|w_i|`` [rad/s] of a snapshot; 1e308 gave NaN commands
 (products with distances and periods overflow)."""
@@ -69,6 +75,24 @@ def _set_pose(
     row[_layout.ANGULAR_VELOCITY : _layout.ANGULAR_VELOCITY + 3] = angular_velocity
 
 
+MAX_TIME_S = 1e9
+"""Largest ``|t|`` [s] of :meth:`MovingObstacle.at` (32 years): spins and sinusoids of
+allowed rates stay finite up to it (``sin`` of 1e308 rad is a domain error)."""
+MAX_FREQUENCY_HZ = 1e6
+"""Largest :class:`Sinusoid` frequency [Hz]."""
+
+
+def _speed(field_name: str, value: ArrayLike, unit: str) -> np.ndarray:
+    """A finite (3,) velocity of magnitude at most ``MAX_SPEED`` per component (and in norm:
+    the spin's rate ``|w|`` must not overflow)."""
+    velocity = _vector3(field_name, value)
+    if np.any(np.abs(velocity) > MAX_SPEED):
+        raise InvalidInput(
+            field_name, value, f"3 values of magnitude at most {MAX_SPEED:g} [{unit}]"
+        )
+    return velocity
+
+
 def _per_axis(field_name: str, value: ArrayLike) -> np.ndarray:
     array = finite_array(field_name, value)
     if array.ndim == 0:
@@ -86,7 +110,8 @@ class Obstacle:
         center: Center ``c`` [m] in the world frame, (3,).
         axes: Semi-axis lengths ``a_i`` [m] in the obstacle frame, (3,), each in
             ``AXIS_RANGE`` (Eq 5), also after the margin.
-        powers: Positive integer exponents ``p_i`` (Eq 5); 1 is an ellipsoid. (3,)
+        powers: Integer exponents ``p_i`` (Eq 5) from 1 (an ellipsoid) to ``MAX_POWER``
+            (64). (3,)
         orientation: Unit quaternion ``(w, x, y, z)`` of the obstacle frame in the world
             (a 3x3 rotation matrix is accepted and converted). (4,)
         linear_velocity: World-frame velocity of the center [m/s], (3,) (Eq 11, ^L xi_c),
@@ -128,19 +153,21 @@ class Obstacle:
         powers = finite_array("powers", self.powers)
         if powers.ndim == 0:
             powers = np.full(3, float(powers))
-        if powers.shape != (3,) or np.any(powers < 1) or np.any(powers != np.round(powers)):
-            raise InvalidInput("powers", self.powers, "three positive integers (1 = ellipsoid)")
+        if (
+            powers.shape != (3,)
+            or np.any(powers < 1)
+            or np.any(powers > MAX_POWER)
+            or np.any(powers != np.round(powers))
+        ):
+            raise InvalidInput(
+                "powers", self.powers, f"three integers from 1 (ellipsoid) to {MAX_POWER}"
+            )
         set_(self, "powers", powers.astype(int))
         orientation, rotation = _orientation(self.orientation)
         set_(self, "orientation", orientation)
         set_(self, "rotation", rotation)
         for name, unit in (("linear_velocity", "m/s"), ("angular_velocity", "rad/s")):
-            velocity = _vector3(name, getattr(self, name))
-            if np.any(np.abs(velocity) > MAX_SPEED):
-                raise InvalidInput(
-                    name, velocity, f"3 values of magnitude at most {MAX_SPEED:g} [{unit}]"
-                )
-            set_(self, name, velocity)
+            set_(self, name, _speed(name, getattr(self, name), unit))
         margin = _per_axis("margin", self.margin)
         if np.any(margin < 1.0):
             raise InvalidInput("margin", self.margin, "eta >= 1, a scalar or 3 values")
@@ -362,9 +389,9 @@ class ConstantVelocity:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _vector3("start", self.start))
-        object.__setattr__(self, "velocity", _vector3("velocity", self.velocity))
+        object.__setattr__(self, "velocity", _speed("velocity", self.velocity, "m/s"))
         object.__setattr__(
-            self, "angular_velocity", _vector3("angular_velocity", self.angular_velocity)
+            self, "angular_velocity", _speed("angular_velocity", self.angular_velocity, "rad/s")
         )
         orientation, rotation = _orientation(self.orientation)
         object.__setattr__(self, "orientation", orientation)
@@ -396,7 +423,7 @@ class ConstantAngularVelocity:
     def __post_init__(self) -> None:
         object.__setattr__(self, "center", _vector3("center", self.center))
         object.__setattr__(
-            self, "angular_velocity", _vector3("angular_velocity", self.angular_velocity)
+            self, "angular_velocity", _speed("angular_velocity", self.angular_velocity, "rad/s")
         )
         orientation, rotation = _orientation(self.orientation)
         object.__setattr__(self, "orientation", orientation)
@@ -432,6 +459,10 @@ class Waypoints:
             raise InvalidInput("times", self.times, "at least 2 strictly increasing times [s]")
         if positions.shape != (times.size, 3):
             raise InvalidInput("positions", self.positions, f"an array of shape ({times.size}, 3)")
+        with np.errstate(over="ignore"):
+            speeds = np.abs(np.diff(positions, axis=0)) / np.diff(times)[:, None]
+        if not np.all(speeds <= MAX_SPEED):
+            raise InvalidInput("positions", self.positions, f"segments at most {MAX_SPEED:g} m/s")
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "positions", positions)
         orientation, rotation = _orientation(self.orientation)
@@ -468,7 +499,12 @@ class Sinusoid:
     def __post_init__(self) -> None:
         object.__setattr__(self, "center", _vector3("center", self.center))
         object.__setattr__(self, "amplitude", _vector3("amplitude", self.amplitude))
-        object.__setattr__(self, "frequency", positive_scalar("frequency", self.frequency))
+        frequency = positive_scalar("frequency", self.frequency)
+        if frequency > MAX_FREQUENCY_HZ:
+            raise InvalidInput("frequency", self.frequency, f"at most {MAX_FREQUENCY_HZ:g} Hz")
+        if np.any(np.abs(self.amplitude) * 2.0 * np.pi * frequency > MAX_SPEED):
+            raise InvalidInput("amplitude", self.amplitude, f"a peak speed <= {MAX_SPEED:g} m/s")
+        object.__setattr__(self, "frequency", frequency)
         object.__setattr__(self, "phase", _per_axis("phase", self.phase))
         orientation, rotation = _orientation(self.orientation)
         object.__setattr__(self, "orientation", orientation)
@@ -506,8 +542,8 @@ class MovingObstacle:
             t_is_finite = math.isfinite(t)
         except TypeError:
             t_is_finite = False
-        if not t_is_finite:
-            raise InvalidInput("t", t, "a finite time [s], a real number")
+        if not t_is_finite or abs(t) > MAX_TIME_S:
+            raise InvalidInput("t", t, f"a finite time [s], a real number, |t| <= {MAX_TIME_S:g}")
         state = self.motion.state(float(t))
         return self.shape.with_pose(*state)
 

@@ -47,8 +47,12 @@ def modulated_velocity(
             :func:`pack_obstacles`. Empty: returns ``f_x``.
         escape_speed: Floor [m/s] of the escape speed inside a margin, >= 0.
     """
-    x = np.ascontiguousarray(x, dtype=float)
-    f_x = np.ascontiguousarray(f_x, dtype=float)
+    try:
+        x = np.ascontiguousarray(x, dtype=float)
+        f_x = np.ascontiguousarray(f_x, dtype=float)
+    except (TypeError, ValueError):  # strings, None, complex: name which
+        x = finite_array("x", x)
+        f_x = finite_array("f_x", f_x)
     if x.shape != (3,):
         raise InvalidInput("x", x, "a position of shape (3,)")
     if f_x.shape != (3,):

@@ -64,7 +64,19 @@ def obstacle_rows(obstacles: Iterable[Obstacle] | PackedObstacles) -> np.ndarray
             joined = b"".join(rows)  # type: ignore[arg-type]  # ndarrays are buffers
             return np.frombuffer(joined).reshape(len(rows), _layout.ROW_SIZE)
     if isinstance(obstacles, PackedObstacles):
-        return obstacles.rows
+        rows = obstacles.rows
+        if (
+            type(rows) is not np.ndarray
+            or rows.dtype != np.float64
+            or rows.ndim != 2
+            or (rows.shape[1] != _layout.ROW_SIZE)
+        ):  # a narrower row would be read past its end by the kernels
+            raise InvalidInput(
+                "obstacles.rows",
+                getattr(rows, "shape", rows),
+                f"float64 rows (N, {_layout.ROW_SIZE}) from pack_obstacles",
+            )
+        return rows
     return _joined(_checked(obstacles))
 
 

@@ -30,6 +30,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from rwoa._layout import ROW_SIZE
 from rwoa._validate import finite_array, positive_scalar
 from rwoa.errors import InvalidInput
 from rwoa.robot._evaluator import CompiledEvaluator
@@ -374,10 +375,20 @@ class RobotModel:
                 each with its point Jacobian (for controllers that use several points).
             rows: The obstacles' rows as ``rwoa.modulation`` packs them (``(N, 29)``, in
                 the order of ``obstacles``), when the caller has them already: they are
-                then not packed again. Trusted, not checked.
+                then not packed again. Their size (one row of ``ROW_SIZE`` per obstacle) is
+                checked (InvalidInput ``rows``: a row too few left an obstacle out, a
+                narrower row was read past its end); their values are trusted.
         """
         if not influence_distance >= 0.0:
             raise InvalidInput("influence_distance", influence_distance, "a distance >= 0 [m]")
+        # one size comparison (about 0.1 us on the loaded project machine, against a 28 us
+        # control step); a full shape and dtype check cost 0.45 us
+        if rows is not None and getattr(rows, "size", -1) != len(obstacles) * ROW_SIZE:
+            raise InvalidInput(
+                "rows",
+                getattr(rows, "shape", rows),
+                f"float64 rows ({len(obstacles)}, {ROW_SIZE}), one per obstacle, or None",
+            )
         compiled = self._compiled
         if (
             compiled is not None

@@ -68,6 +68,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from rwoa._validate import table_types
 from rwoa.errors import InvalidInput
 from rwoa.faults import Faults, faults_from_table
 from rwoa.obstacles import (
@@ -93,23 +94,19 @@ _TOP_KEYS = {
 }  # fmt: skip
 _REQUIRED_TOP = ("duration_s", "q0", "robot", "target", "ds")
 _OBSTACLE_KEYS = {"name", "axes", "powers", "margin", "reactivity", "smoothing", "motion"}
+_Q = "orientation"
 _MOTIONS: dict[str, tuple[type, tuple[str, ...], tuple[str, ...]]] = {
     # type: (class, required keys, optional keys)
     "static": (Static, ("center",), ("orientation",)),
-    "constant_velocity": (
-        ConstantVelocity,
-        ("start", "velocity"),
-        ("angular_velocity", "orientation"),
-    ),
-    "angular_velocity": (
-        ConstantAngularVelocity,
-        ("center", "angular_velocity"),
-        ("orientation",),
-    ),
+    "constant_velocity": (ConstantVelocity, ("start", "velocity"), ("angular_velocity", _Q)),
+    "angular_velocity": (ConstantAngularVelocity, ("center", "angular_velocity"), ("orientation",)),
     "waypoints": (Waypoints, ("times", "positions"), ("orientation",)),
     "sinusoid": (Sinusoid, ("center", "amplitude", "frequency"), ("phase", "orientation")),
 }
 _SIMULATORS = ("mujoco", "kinematic")
+MAX_DURATION_S = 3600.0
+"""Longest ``duration_s`` [s]: an episode logs every physics step (1 h at 1 kHz is about a
+gigabyte); 1e12 s failed with a MemoryError."""
 
 
 # --- small checks that name the key path ---------------------------------------------
@@ -228,7 +225,8 @@ class Scenario:
         """``rwoa.robot.load_robot(robot_name, **robot_options)``."""
         from rwoa.robot import load_robot
 
-        return load_robot(self.robot_name, **self.robot_options)
+        with _at("robot"):  # its fields are the [robot] table's: robot.name, ...
+            return load_robot(self.robot_name, **self.robot_options)
 
     def initial_configuration(self, robot: RobotModel) -> np.ndarray:
         """``q0`` as an (n,) array in ``robot.joint_names`` order, checked against the limits."""
@@ -399,6 +397,8 @@ def parse_scenario(
     name = _string(data.get("name", path.stem if path else "scenario"), "name")
     description = _string(data.get("description", ""), "description")
     duration = _number(data["duration_s"], "duration_s", 0.0, strict=True)
+    if duration > MAX_DURATION_S:
+        raise InvalidInput("duration_s", duration, f"at most {MAX_DURATION_S:g} s")
     control_rate = _number(data.get("control_rate_hz", 100.0), "control_rate_hz", 0.0, strict=True)
     physics_rate = _number(data.get("physics_rate_hz", 1000.0), "physics_rate_hz")
     if physics_rate < MIN_PHYSICS_RATE_HZ:
@@ -425,6 +425,7 @@ def parse_scenario(
     controller = dict(_table(data.get("controller", {}), "controller"))
     controller_params = None
     if params_factory is not None:
+        table_types(controller, params_factory, "controller")
         try:
             controller_params = params_factory(**controller)
         except InvalidInput as exc:

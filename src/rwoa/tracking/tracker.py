@@ -48,11 +48,9 @@ from rwoa.tracking import filter as kf
 
 
 def _time(field_name: str, value: Any) -> float:
-    try:
-        number = float(value)
-        ok = not isinstance(value, bool) and math.isfinite(number)
-    except (TypeError, ValueError):
-        ok = False
+    ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+    number = float(value) if ok else math.nan
+    ok = ok and math.isfinite(number)
     if not ok:
         raise InvalidInput(field_name, value, "a finite time [s], a real number")
     return number
@@ -104,7 +102,7 @@ class Observation:
         set_(self, "center", finite_array("center", self.center, (3,)))
         rotation = None
         if self.orientation is not None:
-            rotation = as_rotation_matrix(self.orientation)
+            rotation = as_rotation_matrix(finite_array("orientation", self.orientation))
         set_(self, "rotation", rotation)
         set_(self, "linear_velocity", _optional3("linear_velocity", self.linear_velocity))
         set_(self, "angular_velocity", _optional3("angular_velocity", self.angular_velocity))

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from rwoa import (
-    ConstantVelocity,
     InvalidInput,
     LinearDS,
     MovingObstacle,
@@ -80,8 +79,8 @@ def unchecked_obstacles(panda: RobotModel) -> dict[str, Obstacle]:
     pose = (shape.center, shape.rotation, np.zeros(3), np.zeros(3))
     tiny = Obstacle(center=panda.ee_position(Q0) + [5.0, 0, 0], axes=[1e-9] * 3)
     huge = Obstacle(center=near_ee(panda), axes=[1e9] * 3)
-    with np.errstate(over="ignore"):  # the motion's c(t) overflows
-        inf_center = MovingObstacle(shape, ConstantVelocity(shape.center, [0, 0, 10.0])).at(1e308)
+    # what a motion's c(t) at t = 1e308 gave before MovingObstacle.at bounded t (MAX_TIME_S)
+    inf_center = shape.with_pose(np.array([0.0, 0.0, np.inf]), *pose[1:])
     cases = {
         "nan center": shape.with_pose(np.full(3, np.nan), *pose[1:]),
         "inf center": inf_center,
@@ -151,3 +150,128 @@ def test_t_may_go_backward(panda: RobotModel, ds: LinearDS):
         dq = forward.step(q, k * DT, obstacle, DT)
         np.testing.assert_array_equal(restarted.step(q, t, obstacle, DT), dq)
         q = q + dq * DT
+
+
+# --- issue 13, item 4: bounds, packed rows, raw errors, the CLI --------------------------
+def test_powers_are_bounded() -> None:
+    from rwoa.obstacles import MAX_POWER
+
+    Obstacle(center=[0.0, 0.0, 0.0], axes=[0.1] * 3, powers=MAX_POWER)
+    for powers in (MAX_POWER + 1, 10**8, [1, 2, 0], 1.5):
+        with pytest.raises(InvalidInput, match="^powers: "):
+            Obstacle(center=[0.0, 0.0, 0.0], axes=[0.1] * 3, powers=powers)
+
+
+def test_mismatched_rows_in_evaluate_are_rejected(panda: RobotModel) -> None:
+    """A row too few made evaluate ignore an obstacle 5 cm away; a narrower row was read
+    past its end."""
+    from rwoa.modulation import obstacle_rows
+
+    close = Obstacle(center=near_ee(panda, 0.05), axes=[0.02] * 3)
+    far = Obstacle(center=near_ee(panda, 3.0), axes=[0.02] * 3)
+    rows = obstacle_rows([far, close])
+    state = panda.evaluate(Q0, [far, close], 0.3, rows=rows)
+    assert state.ee is not None
+    for bad in (rows[:1], rows[:, :20], np.zeros((2, 30)), rows.tolist(), np.zeros((0, 29))):
+        with pytest.raises(InvalidInput, match="^rows: "):
+            panda.evaluate(Q0, [far, close], 0.3, rows=bad)
+
+
+def test_packed_rows_of_the_wrong_width_are_rejected() -> None:
+    from rwoa import modulated_velocity
+    from rwoa.modulation import PackedObstacles
+
+    for rows in (np.zeros((1, 20)), np.zeros(29), "rows", np.zeros((1, 29), dtype=int)):
+        with pytest.raises(InvalidInput, match="^obstacles.rows: "):
+            modulated_velocity(np.zeros(3), np.ones(3), PackedObstacles(rows))
+
+
+@pytest.mark.parametrize(
+    ("build", "field"),
+    [
+        (lambda: Obstacle(center=[0, 0, 0], axes=[0.1] * 3, orientation="abcd"), "orientation"),
+        (
+            lambda: Obstacle(center=[0, 0, 0], axes=[0.1] * 3, orientation=[1j, 0, 0, 0]),
+            "orientation",
+        ),
+        (lambda: Obstacle(center="abc", axes=[0.1] * 3), "center"),
+        (lambda: Obstacle(center=[0, 0, 0], axes=[0.1] * 3, reactivity=1j), "reactivity"),
+        (
+            lambda: __import__("rwoa").ConstantVelocity([0, 0, 0], [0, 0, 0], [0, 0, 1e177]),
+            "angular_velocity",
+        ),
+        (lambda: __import__("rwoa").ConstantVelocity([0, 0, 0], [1e300, 0, 0]), "velocity"),
+        (
+            lambda: __import__("rwoa").ConstantAngularVelocity([0, 0, 0], [0, 1e12, 0]),
+            "angular_velocity",
+        ),
+        (lambda: __import__("rwoa").Sinusoid([0, 0, 0], [1.0, 0, 0], 1e300), "frequency"),
+        (lambda: __import__("rwoa").Sinusoid([0, 0, 0], [1e9, 0, 0], 10.0), "amplitude"),
+        (lambda: __import__("rwoa").Waypoints([0.0, 1e-300], [[0, 0, 0], [1, 0, 0]]), "positions"),
+        (lambda: __import__("rwoa").modulated_velocity("", None, []), "x"),
+        (lambda: __import__("rwoa").modulated_velocity([0, 0, 0], [1j, 0, 0], []), "f_x"),
+    ],
+)
+def test_raw_errors_become_invalid_input(build, field: str) -> None:  # noqa: ANN001
+    with pytest.raises(InvalidInput) as error:
+        build()
+    assert error.value.field == field
+
+
+def test_times_beyond_the_bound_are_rejected() -> None:
+    from rwoa import ConstantAngularVelocity
+    from rwoa.obstacles import MAX_TIME_S
+
+    spinning = MovingObstacle(
+        Obstacle(center=[0, 0, 0], axes=[0.1] * 3), ConstantAngularVelocity([0, 0, 0], [0, 0, 2.0])
+    )
+    assert np.isfinite(spinning.at(-MAX_TIME_S).kernel_row).all()
+    with pytest.raises(InvalidInput, match="^t: "):
+        spinning.at(-1e308)  # sin(2e308) was a math domain error
+
+
+def _paper_variant(tmp_path, old: str, new: str):
+    from rwoa.sim.scenario import scenario_path
+
+    text = scenario_path("paper").read_text()
+    assert old in text
+    path = tmp_path / "variant.toml"
+    path.write_text(text.replace(old, new, 1))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ('name = "panda"', 'name = "pandax"', "robot.name: got 'pandax'"),
+        ("duration_s = ", "duration_s = 1e12 #", "duration_s: got 1000000000000.0"),
+        ("\nmax_ee_speed = 0.35", "\nmax_ee_speed = true", "controller.max_ee_speed: got True"),
+        ("\nmax_ee_speed = 0.35", '\nmax_ee_speed = "fast"', "controller.max_ee_speed: got 'fast'"),
+        ("[controller]", "[faults]\ndelay_s = -1\n\n[controller]", "faults.delay_s: got -1"),
+    ],
+)
+def test_cli_scenario_errors_name_the_key(tmp_path, capsys, old: str, new: str, message: str):
+    from rwoa.cli import main
+
+    path = _paper_variant(tmp_path, old, new)
+    assert main(["run", str(path), "--out", str(tmp_path / "out"), "--no-progress"]) == 2
+    assert f"rwoa: error: {message}" in capsys.readouterr().err
+
+
+def test_cli_checks_the_output_before_simulating(tmp_path, capsys) -> None:
+    from rwoa.cli import main
+
+    afile = tmp_path / "afile"
+    afile.write_text("")
+    for out, why in ((afile, "it is a file"), (afile / "sub", "lies under the file")):
+        for command in (["run", "paper"], ["paper"], ["bench", "suite", "--scenarios", "1"]):
+            assert main([*command, "--out", str(out), "--no-progress"]) == 2
+            assert why in capsys.readouterr().err
+    assert main(["bench", "latency", "--json", str(afile / "x.json")]) == 2
+    assert "--json" in capsys.readouterr().err
+    for counts in ("0", "1,0", "a", ""):
+        assert (
+            main(["bench", "latency", "--obstacles", counts, "--json", str(tmp_path / "l.json")])
+            == 2
+        )
+        assert "--obstacles" in capsys.readouterr().err

@@ -159,7 +159,7 @@ function drawPlot() {
   for (let i = 0; i <= 4; i++) {
     const v = low + (high - low) * i / 4; g.fillText(v.toFixed(2), 2, y(v) + 4);
   }
-  g.fillText("t [s]", W - 40, H - 6); g.fillText("0", left, H - 8); g.fillText(T.toFixed(1), W - right - 20, H - 8);
+  g.fillText("t [s]", (W + left) / 2 - 12, H - 8); g.fillText("0", left, H - 8); g.fillText(T.toFixed(1), W - right - 20, H - 8);
   run.clearance.forEach((series, k) => {
     g.strokeStyle = COLORS[k % COLORS.length]; g.lineWidth = 1.6; g.beginPath();
     let started = false;

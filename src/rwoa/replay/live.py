@@ -19,7 +19,7 @@ import math
 import sys
 import time
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
@@ -137,8 +137,9 @@ class LiveView:
             self.publish(q, obstacles)
 
 
-def start_view(out: Any = sys.stdout) -> Any:
-    """Start MeshCat's server and return its window; print the URL to open on ``out``.
+def start_view(out: TextIO | None = None) -> Any:
+    """Start MeshCat's server and return its window; print the URL to open on ``out``
+    (default: standard output).
 
     Raises:
         RwoaError: The ``meshcat`` package is missing or its server could not start.
@@ -151,7 +152,8 @@ def start_view(out: Any = sys.stdout) -> Any:
         window = ViewerWindow(zmq_url=None, start_server=True, server_args=[])
     except Exception as exc:  # noqa: BLE001  the server's failures come as several types
         raise RwoaError(f"--view: MeshCat's server could not start ({exc})") from None
-    print(f"rwoa: live view at {window.web_url} (open it in a browser)", file=out, flush=True)
+    stream = sys.stdout if out is None else out
+    print(f"rwoa: live view at {window.web_url} (open it in a browser)", file=stream, flush=True)
     return window
 
 

@@ -16,10 +16,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from rwoa.errors import InvalidInput
-from rwoa.replay.frames import SceneInfo, write_scene_info
 
 if TYPE_CHECKING:
     from rwoa.replay.live import LiveView
+
+# rwoa.replay.frames (and through it rwoa.sim, which imports MuJoCo) is imported inside the
+# functions: `rwoa replay --video` must import rwoa.replay.video first, which picks MuJoCo's
+# offscreen OpenGL before MuJoCo is imported.
 
 REPLAY_FILE = "replay.html"
 
@@ -33,6 +36,8 @@ def _names(scenario: Any) -> list[str]:
 def record_scene(out_dir: str | Path, scenario: Any, setup: Any, params: Any) -> Path:
     """Write ``out_dir/replay_scene.json`` from a scenario (its obstacles' names and margins),
     its episode setup (the EE target) and the controller parameters (``d_m``, ``d_i``)."""
+    from rwoa.replay.frames import write_scene_info
+
     return write_scene_info(
         out_dir,
         _names(scenario),
@@ -47,6 +52,7 @@ def live_view(window: Any, robot: Any, scenario: Any, setup: Any, params: Any) -
     """A :class:`~rwoa.replay.live.LiveView` of the episode ``setup`` of ``scenario`` in the
     MeshCat ``window`` (:func:`rwoa.replay.live.start_view`); pass its ``on_step`` to the
     episode."""
+    from rwoa.replay.frames import SceneInfo
     from rwoa.replay.live import LiveView
 
     margins = [np.broadcast_to(np.asarray(m.shape.margin, float), (3,)) for m in setup.obstacles]
@@ -74,6 +80,9 @@ def replay_command(
         raise InvalidInput("rwoa replay", None, "at least one of --out, --video, --gif")
     if not (Path(run_dir) / "trajectory.npz").is_file():
         raise InvalidInput("RUN_DIR", str(run_dir), "a run directory with trajectory.npz")
+    if video is not None or gif is not None:
+        import rwoa.replay.video  # noqa: F401  first: it picks MuJoCo's offscreen GL
+
     lines = []
     if out is not None:
         from rwoa.replay.html import write_replay

@@ -63,6 +63,19 @@ def test_velocity_and_spin_are_estimated_from_poses() -> None:
     np.testing.assert_allclose(estimate.angular_velocity, spin, atol=2e-3)
 
 
+def test_orientations_in_some_observations_only() -> None:
+    """Every other observation has an orientation: the spin is predicted from the newest
+    orientation's time, not from the newest position's."""
+    tracker = Tracker([SHAPE])
+    spin = np.array([0.0, 0.0, 1.0])
+    for k in range(40):
+        t = k * 0.01
+        orientation = exp_so3(spin * t) if k % 2 == 0 else None
+        tracker.update(Observation(0, t, [0.0, 0.0, 0.0], orientation=orientation))
+    estimate = tracker.estimate(0, 0.5)
+    np.testing.assert_allclose(estimate.rotation, exp_so3(spin * 0.5), atol=2e-3)
+
+
 def test_latency_is_compensated() -> None:
     """Observations 0.2 s old, no velocity in them: the snapshot at the control time is
     where the obstacle is now."""

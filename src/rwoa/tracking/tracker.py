@@ -209,8 +209,9 @@ class Track:
     shape: Obstacle
     t: float | None = None  # time of the newest observation [s]
     position: kf.Gaussian | None = None  # [c; v]
-    rotation: np.ndarray | None = None  # (3, 3) R at t, when orientations are observed
-    spin: kf.Gaussian | None = None  # [rotation error; w], zero rotation error at t
+    rotation: np.ndarray | None = None  # (3, 3) R at rotation_t, once orientations come
+    spin: kf.Gaussian | None = None  # [rotation error; w], zero rotation error at rotation_t
+    rotation_t: float | None = None  # time of the newest observed orientation [s]
     updates: int = 0
     ignored: int = 0  # observations older than the newest one
 
@@ -301,15 +302,15 @@ class Tracker:
                 else p.angular_velocity_sigma_radps
             )
             track.spin = kf.initial(np.zeros(3), noise, rate, sigma)
-            track.rotation = measured
+            track.rotation, track.rotation_t = measured, observation.t
             return
-        h = observation.t - track.t
+        h = observation.t - track.rotation_t
         prior = kf.predict(track.spin, h, p.angular_acceleration_noise)
         predicted = exp_so3(prior.mean[:3]) @ track.rotation  # the mean's error is w h
         error = log_so3(measured @ predicted.T)  # world-frame rotation error (3,)
         reset = kf.Gaussian(np.concatenate((np.zeros(3), prior.mean[3:])), prior.covariance)
         posterior = _fuse(reset, error, noise, spin, p.angular_velocity_sigma_radps)
-        track.rotation = exp_so3(posterior.mean[:3]) @ predicted
+        track.rotation, track.rotation_t = exp_so3(posterior.mean[:3]) @ predicted, observation.t
         track.spin = kf.Gaussian(
             np.concatenate((np.zeros(3), posterior.mean[3:])), posterior.covariance
         )
@@ -330,17 +331,18 @@ class Tracker:
         age = t - track.t
         predicted = kf.predict(track.position, age, p.acceleration_noise)
         velocity = np.clip(predicted.mean[3:], -MAX_SPEED, MAX_SPEED)
-        if track.rotation is None or track.spin is None:
+        if track.rotation is None or track.spin is None or track.rotation_t is None:
             rotation, spin = track.shape.rotation, np.zeros(3)
         else:
             spin = np.clip(track.spin.mean[3:], -MAX_SPEED, MAX_SPEED)
-            rotation = exp_so3(spin * age) @ track.rotation
+            rotation = exp_so3(spin * (t - track.rotation_t)) @ track.rotation
         sigma = kf.largest_sigma(predicted.covariance[:3, :3])
         return TrackEstimate(predicted.mean[:3], rotation, velocity, spin, sigma, age)
 
     def obstacles(self, t: float) -> list[Obstacle]:
         """Snapshots of every track with data, predicted to the control time ``t`` [s],
-        their semi-axes grown by the uncertainty (module notes), in track order."""
+        their margin-scaled semi-axes grown by the uncertainty (module notes), in track
+        order."""
         snapshots = []
         p = self.params
         for key, track in self._tracks.items():

@@ -1,6 +1,7 @@
 """How the benchmark suite's scenarios are drawn and run: :class:`SuiteConfig`.
 
-The drawing itself is :mod:`rwoa.bench.generate`; the module notes there say what each
+The drawing itself is :mod:`rwoa.bench.generate` (the ``default`` family) and
+:mod:`rwoa.bench.human` (the ``human`` family); the module notes there say what each
 range means.
 """
 
@@ -24,6 +25,12 @@ def _range(name: str, value: Any, lower: float = 0.0) -> tuple[float, float]:
     if not (math.isfinite(low) and math.isfinite(high) and lower <= low <= high):
         raise InvalidInput(name, value, f"a pair {lower} <= low <= high, finite")
     return low, high
+
+
+FAMILIES = ("default", "human")
+"""Scenario families: ``default`` (:mod:`rwoa.bench.generate`: ellipsoids of any size at
+0.1-2 m/s) and ``human`` (:mod:`rwoa.bench.human`: torsos and hands at ISO/TS 15066
+speeds that pass, stop, turn or linger)."""
 
 
 @dataclass(frozen=True)
@@ -79,6 +86,9 @@ class SuiteConfig:
     """Rate [Hz] of the nominal-path IK rollout."""
     robot: str = "panda"
     """Robot name (the body points are the Panda's)."""
+    family: str = "default"
+    """Scenario family, one of :data:`FAMILIES`; ``default`` draws exactly what the suite
+    drew before families existed (the same seed, the same scenarios)."""
 
     def __post_init__(self) -> None:
         for name in ("duration_s", "control_rate_hz", "physics_rate_hz", "ds_gain"):
@@ -113,6 +123,8 @@ class SuiteConfig:
             raise InvalidInput("settle_s", self.settle_s, f"in [0, duration_s={self.duration_s}]")
         if self.rollout_rate_hz <= 0:
             raise InvalidInput("rollout_rate_hz", self.rollout_rate_hz, "a number > 0")
+        if self.family not in FAMILIES:
+            raise InvalidInput("family", self.family, f"one of {list(FAMILIES)}")
         if self.robot != "panda":
             raise InvalidInput("robot", self.robot, "'panda' (the suite's body points are its)")
         for name in ("start_spread_rad", "target_spread_rad"):
@@ -147,4 +159,4 @@ class SuiteConfig:
         return json.loads(json.dumps(asdict(self)))
 
 
-__all__ = ["SuiteConfig"]
+__all__ = ["FAMILIES", "SuiteConfig"]

@@ -244,6 +244,7 @@ def cmd_bench_suite(args: argparse.Namespace) -> int:
         quick=args.quick,
         faults=_faults(args),
         oracle=_oracle_params(args) if args.oracle else None,
+        family=args.family,
     )
     print_report(report)
     return 0
@@ -481,6 +482,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=None, help="parallel workers (default: CPUs)")
     p.add_argument("--sim", choices=("mujoco", "kinematic"), default="mujoco", help="simulator")
     p.add_argument("--quick", action="store_true", help="short episodes (3 s), as in CI")
+    p.add_argument(
+        "--family",
+        choices=("default", "human"),
+        default="default",
+        help="scenario family: default (ellipsoids at 0.1-2 m/s) or human (torsos and hands "
+        "at ISO/TS 15066 speeds that pass, stop, turn or linger; rwoa.bench.human)",
+    )
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument(
         "--oracle",

@@ -461,8 +461,13 @@ def _place_obstacles(
 def generate_scenario(
     robot: RobotModel, seed: int, index: int, config: SuiteConfig | None = None
 ) -> GeneratedScenario:
-    """Scenario ``index`` of ``seed`` (see the module notes); ``robot`` is the Panda."""
+    """Scenario ``index`` of ``seed`` (see the module notes); ``robot`` is the Panda.
+    ``config.family == "human"`` draws from :mod:`rwoa.bench.human` instead."""
     config = SuiteConfig() if config is None else config
+    if config.family == "human":
+        from rwoa.bench.human import generate_human_scenario  # it builds on this module
+
+        return generate_human_scenario(robot, seed, index, config)
     if int(index) != index or index < 0:
         raise InvalidInput("index", index, "an integer >= 0")
     rng = scenario_rng(seed, index)

@@ -25,6 +25,7 @@ between two runs of the same suite, whatever the backend or the number of worker
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 from collections.abc import Sequence
@@ -155,6 +156,7 @@ def run_suite(
     quick: bool = False,
     faults: Faults | None = None,
     oracle: OracleParams | None = None,
+    family: str | None = None,
 ) -> dict[str, Any]:
     """Run the randomized suite (see the module notes) and return its report.
 
@@ -173,6 +175,8 @@ def run_suite(
             None; the report records them (``faults``).
         oracle: Also run the oracle with these settings (:mod:`rwoa.bench.oracle_run`;
             ``oracle.csv``, ``oracle.json``, report entry ``oracle``), or None.
+        family: Scenario family (``SuiteConfig.family``: ``"default"`` or ``"human"``,
+            :mod:`rwoa.bench.human`) over the config's; None keeps the config's.
 
     Returns:
         The report: ``summary`` (per method), ``by_category``, ``failure_modes``,
@@ -188,6 +192,8 @@ def run_suite(
     if config is not None and quick:
         raise InvalidInput("quick", quick, "False when a config is given")
     config = config if config is not None else (SuiteConfig.quick() if quick else SuiteConfig())
+    if family is not None:
+        config = dataclasses.replace(config, family=family)
     methods = _check_methods(methods)
     runner = make_backend(backend, workers) if isinstance(backend, str) else backend
     tasks = [

@@ -17,7 +17,7 @@ from rwoa.sim import (
     run_episode,
     save_trajectory,
 )
-from rwoa.sim.trajectory import TRAJECTORY_KEYS
+from rwoa.sim.trajectory import OPTIONAL_TRAJECTORY_KEYS, TRAJECTORY_KEYS
 
 Q_READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 
@@ -64,8 +64,9 @@ def episode(panda):
 def test_npz_holds_exactly_the_contract(episode, tmp_path):
     path = save_trajectory(tmp_path / "trajectory.npz", episode)
     with np.load(path, allow_pickle=False) as data:
-        assert sorted(data.files) == sorted(TRAJECTORY_KEYS)
+        assert sorted(data.files) == sorted(TRAJECTORY_KEYS + OPTIONAL_TRAJECTORY_KEYS)
         samples = episode.physics.t.size
+        assert data["floor_clearance"].shape == data["self_clearance"].shape == (samples,)
         assert data["t"].shape == (samples,)
         assert data["q"].shape == data["dq_cmd"].shape == (samples, 7)
         assert data["ee_position"].shape == (samples, 3)

@@ -36,12 +36,15 @@ DIAGNOSTIC_COLUMNS = (
 )
 """What happened, from the episode's log (see :func:`episode_diagnostics`):
 
-- ``collision_*``: the first sample with clearance < 0: its time [s], the obstacle
-  (1-based, as ``obstacle k`` in the scenario), the part (``ee`` / ``body``), the robot
-  link, the obstacle's speed [m/s];
+- ``collision_*``: the first sample with a clearance < 0 (to an obstacle, the floor or
+  the robot itself; an obstacle first at the same sample): its time [s], the obstacle
+  (1-based, as ``obstacle k`` in the scenario; None for the floor and self), the part
+  (``ee`` / ``body`` / ``floor`` / ``self``), the robot link (self: ``linkA+linkB``),
+  the obstacle's speed [m/s];
 - ``warning_time_s``: from the last time that obstacle was farther than the controller's
   influence distance ``d_i`` to the collision [s] (the whole time before it if it never
-  was); ``closing_speed_mps``: how fast the clearance fell over the 0.1 s before [m/s];
+  was; None for the floor and self); ``closing_speed_mps``: how fast the clearance fell
+  over the 0.1 s before [m/s];
 - ``min_clearance_time_s`` / ``min_clearance_obstacle``: where the minimum clearance was;
 - ``joint_limit_fraction``: share of samples with a joint within 0.03 rad of a limit;
   ``joints_at_limit``: the joints (names, ``;``-separated) near a limit for >= 10% of
@@ -64,6 +67,31 @@ def _obstacle_speed(moving: MovingObstacle, t: float) -> float:
     return float(np.linalg.norm(moving.at(t).linear_velocity))
 
 
+def _link(geometry_name: str) -> str:
+    """The link of a Pinocchio geometry name ``f"{link}_{k}"``."""
+    return geometry_name.rsplit("_", 1)[0]
+
+
+def _first_robot_collision(physics: Any) -> tuple[int, str, str, np.ndarray] | None:
+    """(sample, ``"floor"`` or ``"self"``, link(s), that clearance series) of the first
+    floor or self collision, or None (also for a log without those measurements)."""
+    names = physics.robot_geometry_names
+    first = None
+    for part, series, which in (
+        ("floor", physics.floor_clearance, physics.floor_geometry),
+        ("self", physics.self_clearance, physics.self_pair),
+    ):
+        if series is None:
+            continue
+        hits = np.flatnonzero(np.asarray(series) < 0.0)
+        if hits.size and (first is None or hits[0] < first[0]):
+            k = int(hits[0])
+            indices = np.atleast_1d(which[k])
+            link = "+".join(_link(names[int(i)]) for i in indices) if names else None
+            first = (k, part, link, np.asarray(series))
+    return first
+
+
 def episode_diagnostics(
     robot: RobotModel, episode: Episode, influence_distance: float
 ) -> dict[str, Any]:
@@ -77,13 +105,14 @@ def episode_diagnostics(
     out: dict[str, Any] = dict.fromkeys(measured)
     clearance = np.asarray(physics.clearance)  # (T, N)
     obstacles = episode.setup.obstacles
+    robot_hit = _first_robot_collision(physics)
     if clearance.size:
         overall = clearance.min(axis=1)  # (T,)
         k_min = int(np.argmin(overall))
         out["min_clearance_time_s"] = float(t[k_min])
         out["min_clearance_obstacle"] = int(np.argmin(clearance[k_min])) + 1
         hits = np.flatnonzero(overall < 0.0)
-        if hits.size:
+        if hits.size and (robot_hit is None or hits[0] <= robot_hit[0]):
             k = int(hits[0])
             j = int(np.argmin(clearance[k]))
             ee_k, body_k = float(physics.ee_clearance[k, j]), float(physics.body_clearance[k, j])
@@ -105,6 +134,19 @@ def episode_diagnostics(
                     else None
                 ),
             )
+            robot_hit = None
+    if robot_hit is not None:
+        k, part, link, series = robot_hit
+        k_before = int(np.searchsorted(t, t[k] - 0.1))
+        elapsed = float(t[k] - t[k_before])
+        out.update(
+            collision_time_s=float(t[k]),
+            collision_part=part,
+            collision_link=link,
+            closing_speed_mps=(
+                float((series[k_before] - series[k]) / elapsed) if elapsed > 0 else None
+            ),
+        )
     lower = np.asarray(robot.q_lower, dtype=float)
     upper = np.asarray(robot.q_upper, dtype=float)
     near = (q - lower < _JOINT_LIMIT_MARGIN_RAD) | (upper - q < _JOINT_LIMIT_MARGIN_RAD)  # (T, n)
@@ -133,6 +175,10 @@ def failure_mode(row: dict[str, Any]) -> str:
     if row.get("error"):
         return "error"
     if row.get("collision"):
+        if row.get("collision_part") == "floor":
+            return "arm hits the floor"
+        if row.get("collision_part") == "self":
+            return "self-collision"
         who = "EE" if row.get("collision_part") == "ee" else "body"
         speed = row.get("collision_obstacle_speed_mps") or 0.0
         if speed == 0.0:
@@ -161,14 +207,24 @@ def describe_failure(row: dict[str, Any]) -> str:
         return f"error: {row['error']}"
     words = []
     if row.get("collision"):
-        parts = [p for p, flag in (("EE", "ee_collision"), ("body", "body_collision")) if row[flag]]
-        speed = row.get("collision_obstacle_speed_mps")
-        moving = "static" if not speed else f"{speed:.2f} m/s"
-        words.append(
-            f"{' and '.join(parts)} collision; first at t={row['collision_time_s']:.2f} s "
-            f"({row['collision_link']}) with obstacle {row['collision_obstacle']} ({moving}), "
-            f"warning {row['warning_time_s']:.2f} s"
+        flags = (
+            ("EE", "ee_collision"),
+            ("body", "body_collision"),
+            ("floor", "floor_collision"),
+            ("self", "self_collision"),
         )
+        parts = [p for p, flag in flags if row.get(flag)]
+        first = f"{' and '.join(parts)} collision; first at t={row['collision_time_s']:.2f} s "
+        if row.get("collision_part") in ("floor", "self"):
+            what = "the floor" if row["collision_part"] == "floor" else "itself"
+            words.append(first + f"({row['collision_link']}) with {what}")
+        else:
+            speed = row.get("collision_obstacle_speed_mps")
+            moving = "static" if not speed else f"{speed:.2f} m/s"
+            words.append(
+                first + f"({row['collision_link']}) with obstacle {row['collision_obstacle']} "
+                f"({moving}), warning {row['warning_time_s']:.2f} s"
+            )
     else:
         words.append("no collision")
     if row.get("reached"):

@@ -33,9 +33,19 @@ def is_success(row: dict[str, Any]) -> bool:
     return not row.get("error") and not row.get("collision") and bool(row.get("reached"))
 
 
+def _categories(categories: Iterable[str]) -> tuple[str, ...]:
+    """The default family's :data:`~rwoa.bench.generate.CATEGORIES` when every category
+    is one of them (all three, in order), else those present, in order of appearance."""
+    present = list(dict.fromkeys(categories))
+    if all(c in CATEGORIES for c in present):
+        return CATEGORIES
+    return tuple(present)
+
+
 def summarize(rows: list[dict[str, Any]], methods: Sequence[str]) -> dict[str, Any]:
     """Per-method rates and medians, success by category, failure modes and failures."""
     summary, by_category, modes, failures = {}, {}, {}, {}
+    categories = _categories(row["category"] for row in rows)
     for method in methods:
         mine = [row for row in rows if row["method"] == method]
         ran = [row for row in mine if not row.get("error")]
@@ -47,6 +57,8 @@ def summarize(rows: list[dict[str, Any]], methods: Sequence[str]) -> dict[str, A
             "success_pct": _percent(is_success(r) for r in mine),
             "ee_collision_pct": _percent(r.get("ee_collision") for r in ran),
             "body_collision_pct": _percent(r.get("body_collision") for r in ran),
+            "floor_collision_pct": _percent(r.get("floor_collision") for r in ran),
+            "self_collision_pct": _percent(r.get("self_collision") for r in ran),
             "median_min_clearance_m": _median(r.get("min_clearance_m") for r in ran),
             "median_time_to_target_s": _median(r.get("time_to_target_s") for r in ran),
             "median_step_time_us": _median(r.get("step_time_us_median") for r in ran),
@@ -61,7 +73,7 @@ def summarize(rows: list[dict[str, Any]], methods: Sequence[str]) -> dict[str, A
                 "runs": sum(r["category"] == category for r in mine),
                 "success_pct": _percent(is_success(r) for r in mine if r["category"] == category),
             }
-            for category in CATEGORIES
+            for category in categories
         }
         counted = Counter(r["failure_mode"] for r in mine if r["failure_mode"])
         modes[method] = [
@@ -94,7 +106,11 @@ _FAILURE_FIELDS = (
     "failure_mode",
     "ee_collision",
     "body_collision",
+    "floor_collision",
+    "self_collision",
     "min_clearance_m",
+    "min_floor_clearance_m",
+    "min_self_clearance_m",
     "reached",
     "final_position_error_m",
     "collision_time_s",
@@ -124,7 +140,10 @@ def scenario_stats(scenarios: Sequence[GeneratedScenario]) -> dict[str, Any]:
         rejected.update(s.rejected)
     return {
         "scenarios": len(scenarios),
-        "categories": {c: sum(s.category == c for s in scenarios) for c in CATEGORIES},
+        "categories": {
+            c: sum(s.category == c for s in scenarios)
+            for c in _categories(s.category for s in scenarios)
+        },
         "obstacles": len(crossings),
         "static_obstacles": sum(c.static for c in crossings),
         "aimed_at": dict(sorted(Counter(c.part for c in crossings).items())),
@@ -167,34 +186,37 @@ def report_markdown(report: dict[str, Any]) -> str:
         "## Results per method",
         "",
         "| method | runs | collision-free % | reached % | both % | EE collision % | "
-        "body collision % | median min clearance [m] | median time to target [s] | "
+        "body collision % | floor collision % | self collision % | "
+        "median min clearance [m] | median time to target [s] | "
         "median step [us] | p99 step [us] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for method, s in report["summary"].items():
         lines.append(
             f"| {method} | {s['runs']} | {_fmt(s['collision_free_pct'])} | "
             f"{_fmt(s['reached_pct'])} | {_fmt(s['success_pct'])} | "
             f"{_fmt(s['ee_collision_pct'])} | {_fmt(s['body_collision_pct'])} | "
+            f"{_fmt(s.get('floor_collision_pct'))} | {_fmt(s.get('self_collision_pct'))} | "
             f"{_fmt(s['median_min_clearance_m'], 3)} | {_fmt(s['median_time_to_target_s'], 2)} | "
             f"{_fmt(s['median_step_time_us'], 0)} | {_fmt(s['p99_step_time_us'], 0)} |"
         )
     lines += [
         "",
         "Clearance: signed distance robot-obstacle (true shapes, no margin), minimum over the "
-        "episode. Time to target: over the runs that reached it (1 cm, 2 degrees). p99 step: "
+        "episode. A collision is one with an obstacle, the floor (z >= 0) or the robot itself "
+        "(links that are not adjacent; rwoa.sim.clearance.RobotClearanceProbe). "
+        "Time to target: over the runs that reached it (1 cm, 2 degrees). p99 step: "
         "median over runs of each run's 99th percentile of the controller step time "
         "(the largest is in report.json). Errors count as failures.",
         "",
         "## Success (collision-free and reached) by category",
         "",
-        "| method | " + " | ".join(CATEGORIES) + " |",
-        "|---|" + "---|" * len(CATEGORIES),
     ]
+    names = list(next(iter(report["by_category"].values()), {}))
+    lines += ["| method | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
     for method, categories in report["by_category"].items():
         cells = [
-            f"{_fmt(categories[c]['success_pct'])} % (n={categories[c]['runs']})"
-            for c in CATEGORIES
+            f"{_fmt(categories[c]['success_pct'])} % (n={categories[c]['runs']})" for c in names
         ]
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
     lines += [

@@ -2,8 +2,12 @@
 
 Per physics step ``k -> k + 1`` a subclass moves the robot (:meth:`_physics_step`); then
 the obstacles are put at their poses at ``t_{k+1}``, the kinematics are updated
-(``mj_kinematics``) and the clearances measured and logged. Both simulators thus measure
-in the same way, with the same geometry.
+(``mj_kinematics``) and the clearances measured and logged: to the obstacles
+(:class:`~rwoa.sim.clearance.ClearanceProbe`), to the floor and between the robot's own
+links (:class:`~rwoa.sim.clearance.RobotClearanceProbe`; every physics sample for the
+obstacles, every ``SimOptions.robot_clearance_every`` samples for the floor and the robot
+itself, held in between). Both simulators thus measure in the same way, with the same
+geometry.
 """
 
 from __future__ import annotations
@@ -19,11 +23,13 @@ from rwoa._validate import finite_array, positive_scalar
 from rwoa.errors import InvalidInput
 from rwoa.obstacles import MovingObstacle
 from rwoa.sim.base import Clearance, PhysicsLog, SimOptions, SimState
-from rwoa.sim.clearance import ClearanceProbe
+from rwoa.sim.clearance import ClearanceProbe, RobotClearance, RobotClearanceProbe
 from rwoa.sim.scene import build_scene
 
 if TYPE_CHECKING:
     from rwoa.robot.model import RobotModel
+
+_NAMES = "robot_geometry_names"  # the PhysicsLog field that is not sampled
 
 
 class SceneSimulator:
@@ -58,9 +64,13 @@ class SceneSimulator:
         self.q_upper = np.broadcast_to(np.asarray(robot.q_upper, dtype=float), (n,)).copy()
         self.dq_max = np.broadcast_to(np.asarray(robot.dq_max, dtype=float), (n,)).copy()
         self._probe = ClearanceProbe(self.scene)
+        self._robot_probe = RobotClearanceProbe(self.scene, robot)
+        self.floor_height_m = self._robot_probe.floor_height_m
         self._quat = np.zeros(4)
         self._step_index = 0
         self._clearance: Clearance | None = None
+        self._robot_clearance: RobotClearance | None = None
+        self._robot_every = self.options.robot_clearance_every
         self._samples: dict[str, list[np.ndarray]] = {}
 
     # --- subclass hooks ---------------------------------------------------------------
@@ -101,6 +111,9 @@ class SceneSimulator:
         centers, quats = self._place_obstacles(self.t)
         mujoco.mj_kinematics(self.model, self.data)
         self._clearance = self._probe.measure(self.data)
+        if self._robot_clearance is None or self._step_index % self._robot_every == 0:
+            self._robot_clearance = self._robot_probe.measure(self.data)
+        robot = self._robot_clearance
         state = self._state()
         for key, value in (
             ("t", np.float64(state.t)),
@@ -113,6 +126,10 @@ class SceneSimulator:
             ("body_clearance", self._clearance.body),
             ("ee_points", self._clearance.ee_points),
             ("body_points", self._clearance.body_points),
+            ("floor_clearance", np.float64(robot.floor)),
+            ("self_clearance", np.float64(robot.self_clearance)),
+            ("floor_geometry", np.int64(robot.floor_geometry)),
+            ("self_pair", np.array(robot.self_pair, dtype=np.int64)),
         ):
             self._samples[key].append(np.asarray(value))
 
@@ -125,8 +142,11 @@ class SceneSimulator:
         self.data.qpos[self.scene.qpos_address] = q0
         self.data.qvel[:] = 0.0
         self._step_index = 0
+        self._robot_clearance = None
         self._on_reset(q0)
-        self._samples = {field.name: [] for field in dataclasses.fields(PhysicsLog)}
+        self._samples = {
+            field.name: [] for field in dataclasses.fields(PhysicsLog) if field.name != _NAMES
+        }
         self._measure_and_record(np.zeros(len(self.joint_names)))
         return self._state()
 
@@ -158,7 +178,8 @@ class SceneSimulator:
     def log(self) -> PhysicsLog:
         if not self._samples:
             raise InvalidInput("log", "before reset", "call reset(q0) first")
-        return PhysicsLog(**{key: np.stack(values) for key, values in self._samples.items()})
+        arrays = {key: np.stack(values) for key, values in self._samples.items()}
+        return PhysicsLog(**arrays, robot_geometry_names=self._robot_probe.geometry_names)
 
     def ee_site_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """World position (3,) and rotation (3, 3) of the EE site at the current state."""

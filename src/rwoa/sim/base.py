@@ -49,7 +49,15 @@ class SimOptions:
         obstacle_mesh_resolution: Resolution passed to ``superquadric_mesh`` for obstacles
             with a power > 1 (ellipsoids are exact MuJoCo ellipsoids).
         floor_height_m: Height [m] of a floor plane for rendering, or ``None`` for none.
-            It never touches anything (all contacts are off).
+            It never touches anything (all contacts are off). (The floor the robot may
+            not cross is measured whatever this is: see
+            :class:`rwoa.sim.clearance.RobotClearanceProbe`.)
+        robot_clearance_period_s: Period [s] of the floor and self-collision measurement:
+            every ``max(1, round(period / physics_dt))`` physics samples, starting with
+            sample 0, the last value held in between (0: every sample). The default, the
+            paper's 10 ms control period, costs ~7% of a suite episode instead of ~35%
+            at every 500 Hz sample; a floor or self contact shorter than it can be missed
+            (the arm moves ~1-3 cm in 10 ms).
     """
 
     physics_rate_hz: float = 1000.0
@@ -59,6 +67,7 @@ class SimOptions:
     limit_velocity: bool = True
     obstacle_mesh_resolution: int = 24
     floor_height_m: float | None = None
+    robot_clearance_period_s: float = 0.01
 
     def __post_init__(self) -> None:
         rate = positive_scalar("physics_rate_hz", self.physics_rate_hz)
@@ -74,6 +83,11 @@ class SimOptions:
         resolution = self.obstacle_mesh_resolution
         if not isinstance(resolution, int | np.integer) or resolution < 2:
             raise InvalidInput("obstacle_mesh_resolution", resolution, "an integer >= 2")
+        object.__setattr__(
+            self,
+            "robot_clearance_period_s",
+            nonnegative_scalar("robot_clearance_period_s", self.robot_clearance_period_s),
+        )
         if self.floor_height_m is not None and not np.isfinite(self.floor_height_m):
             raise InvalidInput("floor_height_m", self.floor_height_m, "a finite height or None")
 
@@ -81,6 +95,11 @@ class SimOptions:
     def physics_dt(self) -> float:
         """Physics timestep [s]."""
         return 1.0 / self.physics_rate_hz
+
+    @property
+    def robot_clearance_every(self) -> int:
+        """Physics samples per floor and self-collision measurement (>= 1)."""
+        return max(1, int(round(self.robot_clearance_period_s * self.physics_rate_hz)))
 
 
 class SimState(NamedTuple):
@@ -112,7 +131,8 @@ class PhysicsLog:
 
     Sample ``k`` is the state at ``t[k]``; sample 0 is the reset state. ``dq_cmd[k]`` is
     the command applied from ``t[k]`` to ``t[k + 1]`` (zero-order hold); the last sample
-    repeats the last command.
+    repeats the last command. ``robot_geometry_names`` is the one field that is not per
+    sample.
     """
 
     t: np.ndarray  # (T,) [s]
@@ -125,6 +145,14 @@ class PhysicsLog:
     body_clearance: np.ndarray  # (T, N) [m]
     ee_points: np.ndarray  # (T, N, 2, 3) [m]
     body_points: np.ndarray  # (T, N, 2, 3) [m]
+    # The robot against the floor and itself (rwoa.sim.clearance.RobotClearanceProbe);
+    # None from a simulator that does not measure them.
+    floor_clearance: np.ndarray | None = None  # (T,) [m] lowest checked point - floor height
+    self_clearance: np.ndarray | None = None  # (T,) [m] min over the checked pairs
+    floor_geometry: np.ndarray | None = None  # (T,) int: that lowest geom (-1: none)
+    self_pair: np.ndarray | None = None  # (T, 2) int: that closest pair (-1: none)
+    # Names the indices of floor_geometry and self_pair refer to (not one per sample).
+    robot_geometry_names: tuple[str, ...] = ()
 
     @property
     def clearance(self) -> np.ndarray:

@@ -1,7 +1,8 @@
 """The ``metrics.json`` record of an episode (design.md §4).
 
 Fields, in order: ``method, robot, scenario, collision, ee_collision, body_collision,
-min_clearance_m, min_ee_clearance_m, min_body_clearance_m, reached,
+floor_collision, self_collision, min_clearance_m, min_ee_clearance_m,
+min_body_clearance_m, min_floor_clearance_m, min_self_clearance_m, reached,
 final_position_error_m, final_orientation_error_rad, time_to_target_s, step_time_us
 {median, p99, max}, duration_s, control_rate_hz``.
 
@@ -9,7 +10,13 @@ final_position_error_m, final_orientation_error_rad, time_to_target_s, step_time
   geometry and the obstacles' true shapes (no margin), minimum over every physics step
   (the same samples ``trajectory.npz`` holds) and every obstacle; a collision is a
   clearance < 0. Without obstacles (or without EE/body geometry) a minimum is ``inf``:
-  it is written as ``null`` and the collision flag is ``false``.
+  it is written as ``null`` and the collision flag is ``false``. ``min_clearance_m`` is
+  the obstacles' (EE and body).
+- ``min_floor_clearance_m``: the lowest point of the robot's moving geometry above the
+  floor, ``min_self_clearance_m``: the least signed distance between two of the robot's
+  links that can collide (which: :class:`rwoa.sim.clearance.RobotClearanceProbe`), both
+  over every physics step; ``floor_collision`` / ``self_collision``: that minimum < 0.
+  ``collision`` is true for any collision: an obstacle, the floor or the robot itself.
 - ``reached``: at the final sample the EE position error is <= ``position_m`` (1 cm)
   and the orientation error (angle of ``R_target^T R_ee``) <= ``orientation_rad`` (2 deg).
   ``time_to_target_s`` is the first sample time from which the error stays within both
@@ -40,9 +47,13 @@ METRIC_FIELDS = (
     "collision",
     "ee_collision",
     "body_collision",
+    "floor_collision",
+    "self_collision",
     "min_clearance_m",
     "min_ee_clearance_m",
     "min_body_clearance_m",
+    "min_floor_clearance_m",
+    "min_self_clearance_m",
     "reached",
     "final_position_error_m",
     "final_orientation_error_rad",
@@ -105,6 +116,10 @@ def _minimum(values: np.ndarray) -> float | None:
     return _finite_or_none(np.min(values)) if values.size else None
 
 
+def _optional_minimum(values: np.ndarray | None) -> float | None:
+    return None if values is None else _minimum(np.asarray(values))
+
+
 def compute_metrics(episode: Episode, tolerances: Tolerances | None = None) -> dict[str, Any]:
     """The metrics.json dictionary of an :class:`~rwoa.sim.episode.Episode`."""
     tolerances = Tolerances() if tolerances is None else tolerances
@@ -113,6 +128,14 @@ def compute_metrics(episode: Episode, tolerances: Tolerances | None = None) -> d
     min_body = _minimum(physics.body_clearance)
     finite = [v for v in (min_ee, min_body) if v is not None]
     min_all = min(finite) if finite else None
+    min_floor = _optional_minimum(physics.floor_clearance)
+    min_self = _optional_minimum(physics.self_clearance)
+    flags = {
+        "ee_collision": min_ee is not None and min_ee < 0.0,
+        "body_collision": min_body is not None and min_body < 0.0,
+        "floor_collision": min_floor is not None and min_floor < 0.0,
+        "self_collision": min_self is not None and min_self < 0.0,
+    }
 
     reached, final_position, final_orientation, time_to_target = False, None, None, None
     errors = tracking_errors(episode)
@@ -139,12 +162,13 @@ def compute_metrics(episode: Episode, tolerances: Tolerances | None = None) -> d
         "method": str(episode.method),
         "robot": str(episode.robot_name),
         "scenario": str(episode.scenario_name),
-        "collision": min_all is not None and min_all < 0.0,
-        "ee_collision": min_ee is not None and min_ee < 0.0,
-        "body_collision": min_body is not None and min_body < 0.0,
+        "collision": any(flags.values()),
+        **flags,
         "min_clearance_m": min_all,
         "min_ee_clearance_m": min_ee,
         "min_body_clearance_m": min_body,
+        "min_floor_clearance_m": min_floor,
+        "min_self_clearance_m": min_self,
         "reached": reached,
         "final_position_error_m": final_position,
         "final_orientation_error_rad": final_orientation,

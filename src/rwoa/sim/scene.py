@@ -73,6 +73,9 @@ class Scene:
         ee_site_id: The EE site.
         locked: Locked joints and their values (as the robot gave them).
         link_geometries: Pinocchio geometry names per link (all links, measured or not).
+        robot_geom_ids: (R,) every robot geom, measured or not (the base too), in URDF
+            order: what the floor and self-collision checks choose from.
+        robot_geometry_names: (R,) their Pinocchio names.
     """
 
     model: mujoco.MjModel
@@ -88,6 +91,8 @@ class Scene:
     ee_site_id: int
     locked: dict[str, float | list[float]]
     link_geometries: dict[str, tuple[str, ...]]
+    robot_geom_ids: np.ndarray
+    robot_geometry_names: tuple[str, ...]
 
     @property
     def ee_geometry_names(self) -> tuple[str, ...]:
@@ -296,6 +301,7 @@ def build_scene(robot: RobotModel, obstacles: Sequence[Obstacle], options: SimOp
 
     model = spec.compile()
     measured = _classify(robot, prepared, ee_body)
+    robot_names = tuple(name for names in prepared.link_geometries.values() for name in names)
     geom_ids = np.array(
         [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name) for _, name, _ in measured],
         dtype=int,
@@ -331,6 +337,11 @@ def build_scene(robot: RobotModel, obstacles: Sequence[Obstacle], options: SimOp
         ee_site_id=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, EE_SITE),
         locked=prepared.locked,
         link_geometries=prepared.link_geometries,
+        robot_geom_ids=np.array(
+            [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name) for name in robot_names],
+            dtype=int,
+        ),
+        robot_geometry_names=robot_names,
     )
 
 

@@ -8,6 +8,12 @@ exactly from the file:
     obstacle_center (T, N, 3)  obstacle_quat_wxyz (T, N, 4)
     obstacle_axes (N, 3)  obstacle_powers (N, 3)
     meta  (a JSON string)
+    floor_clearance (T,)  self_clearance (T,)   (optional; files before them lack them)
+
+``floor_clearance`` and ``self_clearance`` [m] are the simulator's floor and
+self-collision clearances (:class:`rwoa.sim.clearance.RobotClearanceProbe`, held between
+measurements); they are written when the simulator measured them and read as None
+otherwise.
 
 ``dq_cmd[k]`` is the command applied from ``t[k]`` to ``t[k + 1]`` (the control rate's
 zero-order hold; the last row repeats the last command). ``meta`` holds: ``robot,
@@ -53,6 +59,8 @@ TRAJECTORY_KEYS = (
     "obstacle_powers",
     "meta",
 )
+OPTIONAL_TRAJECTORY_KEYS = ("floor_clearance", "self_clearance")
+"""Arrays added after the first files: absent from older ones (then None)."""
 
 
 @dataclass(frozen=True)
@@ -68,6 +76,8 @@ class Trajectory:
     obstacle_axes: np.ndarray
     obstacle_powers: np.ndarray
     meta: dict[str, Any]
+    floor_clearance: np.ndarray | None = None
+    self_clearance: np.ndarray | None = None
 
 
 def save_trajectory(path: str | Path, episode: Episode) -> Path:
@@ -75,9 +85,15 @@ def save_trajectory(path: str | Path, episode: Episode) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     physics = episode.physics
+    optional = {
+        key: getattr(physics, key)
+        for key in OPTIONAL_TRAJECTORY_KEYS
+        if getattr(physics, key, None) is not None
+    }
     with path.open("wb") as stream:
         np.savez_compressed(
             stream,
+            **optional,
             t=physics.t,
             q=physics.q,
             dq_cmd=physics.dq_cmd,
@@ -98,6 +114,7 @@ def load_trajectory(path: str | Path) -> Trajectory:
         if missing:
             raise InvalidInput("trajectory.npz", str(path), f"a file with the arrays {missing}")
         arrays = {key: data[key] for key in TRAJECTORY_KEYS if key != "meta"}
+        arrays |= {key: data[key] for key in OPTIONAL_TRAJECTORY_KEYS if key in data.files}
         meta = json.loads(str(data["meta"]))
     return Trajectory(meta=meta, **arrays)
 
@@ -285,6 +302,7 @@ def recompute_clearances(path: str | Path) -> RecomputedClearances:
 
 
 __all__ = [
+    "OPTIONAL_TRAJECTORY_KEYS",
     "RecomputedClearances",
     "TRAJECTORY_KEYS",
     "Trajectory",

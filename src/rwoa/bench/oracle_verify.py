@@ -11,7 +11,8 @@ accepts it only if
 - the schedule is within the velocity limits and, from rest, the acceleration limits
   (``|dq_k - dq_{k-1}| / dt``, ``dq_{-1} = 0``), and ends at rest;
 - every physics sample is within the position limits;
-- :func:`rwoa.sim.compute_metrics` finds no collision, a minimum clearance of at least
+- :func:`rwoa.sim.compute_metrics` finds no collision (whatever it counts: obstacles,
+  and the floor and self-collision where it measures them), a minimum clearance of at least
   ``verify_margin_m`` and the target reached (1 cm, 2 degrees at the end; the EE stays
   there from ``time_to_target_s`` on).
 
@@ -127,8 +128,9 @@ def verify_trajectory(
         reasons.append("the replay left the planned path (clipped)")
     metrics = compute_metrics(episode)
     clearance = metrics["min_clearance_m"]
-    if metrics["collision"]:
-        reasons.append(f"collision (min clearance {clearance:.3f} m)")
+    if metrics["collision"]:  # which: obstacles (EE, body) and, where measured, more
+        kinds = [k for k, v in metrics.items() if k.endswith("_collision") and v]
+        reasons.append(f"collision: {', '.join(kinds)} (min obstacle clearance {clearance} m)")
     elif clearance is not None and clearance < verify_margin_m:
         reasons.append(f"clearance {clearance:.3f} m < {verify_margin_m} m")
     if not metrics["reached"]:

@@ -108,7 +108,7 @@ def replay_html(runs: Sequence[RunFrames], title: str) -> str:
     data = {
         "title": title,
         "commands": [
-            _b64(gzip.compress(pack_command(c), 6, mtime=0)) for c in static_commands(list(runs))
+            _b64(gzip.compress(pack_command(c), 3, mtime=0)) for c in static_commands(list(runs))
         ],
         "runs": [_run_record(i, run) for i, run in enumerate(runs)],
         "camera": {"position": position.tolist(), "target": target.tolist()},

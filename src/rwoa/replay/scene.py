@@ -210,13 +210,13 @@ def frame_tracks(run: RunFrames) -> tuple[list[str], np.ndarray]:
 
 def view_box(runs: list[RunFrames]) -> tuple[np.ndarray, float]:
     """Centre (3,) [m] and radius [m] of what the camera should show: the robot over the
-    runs, its EE paths, and the obstacles while they are within 0.5 m of the robot."""
+    runs, its EE paths, and the obstacles' centres while within 0.25 m of the robot's box."""
     robot = np.concatenate([run.visual_pose[:, :, :3, 3].reshape(-1, 3) for run in runs])
     low, high = robot.min(axis=0), robot.max(axis=0)
     points = [robot] + [run.ee_path for run in runs]
     for run in runs:
         centres = run.obstacle_pose[:, :, :3, 3].reshape(-1, 3)
-        near = np.all((centres > low - 0.5) & (centres < high + 0.5), axis=1)
+        near = np.all((centres > low - 0.25) & (centres < high + 0.25), axis=1)
         points.append(centres[near])
     cloud = np.concatenate(points)
     centre = 0.5 * (cloud.min(axis=0) + cloud.max(axis=0))

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -40,7 +40,7 @@ if TYPE_CHECKING:
 MP4_FPS = 30.0
 GIF_FPS = 100.0 / 3.0
 MIN_FPS = 30.0
-PLOT_HEIGHT = 70
+PLOT_FRACTION = 0.15  # of the frame height: the clearance strip plot
 PLOT_COLORS = [(208, 48, 32), (32, 96, 208), (32, 160, 64), (160, 64, 192)]
 
 
@@ -151,7 +151,7 @@ def _camera(mujoco: Any, run: RunFrames) -> Any:
     camera = mujoco.MjvCamera()
     camera.type = mujoco.mjtCamera.mjCAMERA_FREE
     camera.lookat[:] = target
-    camera.distance = float(np.linalg.norm(offset)) * 2.3  # MuJoCo's 45 deg field of view
+    camera.distance = float(np.linalg.norm(offset)) * 1.55  # MuJoCo's 45 deg field of view
     camera.azimuth = math.degrees(math.atan2(-offset[1], -offset[0]))
     camera.elevation = math.degrees(math.asin(-offset[2] / np.linalg.norm(offset)))
     return camera
@@ -163,7 +163,7 @@ def _overlay(image: np.ndarray, run: RunFrames, k: int) -> np.ndarray:
 
     picture = Image.fromarray(image)
     draw = ImageDraw.Draw(picture)
-    font = ImageFont.load_default(size=max(12, image.shape[0] // 28))
+    font = ImageFont.load_default(size=max(10, image.shape[0] // 28))
     names = run.scene.obstacle_names or [f"obstacle {j + 1}" for j in range(run.clearance.shape[1])]
     lines = [f"{run.name}   t = {run.t[k]:5.2f} s"]
     lines += [f"{name}: clearance {run.clearance[k, j]:+.3f} m" for j, name in enumerate(names)]
@@ -176,7 +176,8 @@ def _overlay(image: np.ndarray, run: RunFrames, k: int) -> np.ndarray:
         stroke_fill=(0, 0, 0),
     )
     height, width = image.shape[:2]
-    top, left, right = height - PLOT_HEIGHT, 8, width - 8
+    plot_height = int(PLOT_FRACTION * height)
+    top, left, right = height - plot_height, 8, width - 8
     draw.rectangle([left, top, right, height - 6], fill=(255, 255, 255), outline=(120, 120, 120))
     values = run.clearance[np.isfinite(run.clearance)]
     if values.size:
@@ -185,7 +186,7 @@ def _overlay(image: np.ndarray, run: RunFrames, k: int) -> np.ndarray:
 
         def xy(t: float, v: float) -> tuple[float, float]:
             v = min(max(v, low), high)
-            return left + (right - left) * t / duration, height - 8 - (PLOT_HEIGHT - 12) * (
+            return left + (right - left) * t / duration, height - 8 - (plot_height - 12) * (
                 v - low
             ) / (high - low)
 
@@ -209,6 +210,7 @@ def _brighten(mujoco: Any, scene: Any) -> None:
     floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
     if floor >= 0:
         robot[floor] = False
+        model.geom_size[floor, :2] = 8.0  # drawn only: to the horizon
         model.geom_rgba[floor] = [0.55, 0.6, 0.65, 1.0]
     model.geom_rgba[robot] = [0.85, 0.85, 0.88, 1.0]
     model.geom_rgba[scene.obstacle_geom_ids] = [0.88, 0.31, 0.18, 0.8]
@@ -217,8 +219,11 @@ def _brighten(mujoco: Any, scene: Any) -> None:
     model.vis.headlight.specular[:] = 0.1
 
 
-def render_frames(run: RunFrames, width: int = 640, height: int = 480) -> Iterator[np.ndarray]:
-    """The frames of ``run`` (RGB uint8, (height, width, 3)), one per sample of ``run.t``."""
+def render_frames(
+    run: RunFrames, width: int = 640, height: int = 480, indices: Sequence[int] | None = None
+) -> Iterator[np.ndarray]:
+    """The frames of ``run`` (RGB uint8, (height, width, 3)), one per sample of ``run.t``
+    (or per index of ``indices``)."""
     if width < 64 or height < 64 or width % 2 or height % 2:
         raise InvalidInput("video size", (width, height), "even widths and heights >= 64 px")
     mujoco = _import_mujoco()
@@ -238,7 +243,7 @@ def render_frames(run: RunFrames, width: int = 640, height: int = 480) -> Iterat
         ) from None
     camera = _camera(mujoco, run)
     try:
-        for k in range(run.t.size):
+        for k in range(run.t.size) if indices is None else indices:
             data.qpos[scene.qpos_address] = run.q[k]
             for j, pose in enumerate(run.obstacle_pose[k]):
                 mocap = scene.obstacle_mocap_ids[j]
@@ -329,4 +334,39 @@ def _write_gif(out: Path, frames: Iterator[np.ndarray], fps: float) -> int:
     return len(pictures)
 
 
-__all__ = ["GIF_FPS", "MIN_FPS", "MP4_FPS", "VideoResult", "render_frames", "write_video"]
+def write_strip(
+    run_dirs: Sequence[str | Path],
+    times_s: Sequence[float],
+    out: str | Path,
+    *,
+    names: Sequence[str] | None = None,
+    width: int = 320,
+    height: int = 240,
+) -> Path:
+    """A grid of frames: one row per run, one column per time [s] (the README's Section VI
+    strip). Each frame carries the overlay of :func:`render_frames`."""
+    from PIL import Image
+
+    if names is not None and len(names) != len(run_dirs):
+        raise InvalidInput("names", list(names), f"{len(run_dirs)} names, one per run")
+    grid = Image.new("RGB", (width * len(times_s), height * len(run_dirs)), "white")
+    for row, run_dir in enumerate(run_dirs):
+        run = load_frames(run_dir, 100.0, None if names is None else names[row])
+        indices = [int(np.argmin(np.abs(run.t - t))) for t in times_s]
+        for column, frame in enumerate(render_frames(run, width, height, indices)):
+            grid.paste(Image.fromarray(frame), (column * width, row * height))
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    grid.quantize(colors=128, dither=Image.Dither.NONE).save(out, optimize=True)  # small PNG
+    return out
+
+
+__all__ = [
+    "GIF_FPS",
+    "MIN_FPS",
+    "MP4_FPS",
+    "VideoResult",
+    "render_frames",
+    "write_strip",
+    "write_video",
+]

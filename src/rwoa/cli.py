@@ -161,7 +161,8 @@ def cmd_paper(args: argparse.Namespace) -> int:
         _print_table(list(summary["methods"].values()), OUTCOME_COLUMNS)
         outcome = summary["outcome"]
         print("paper outcome holds: " + ", ".join(f"{m}: {_cell(v)}" for m, v in outcome.items()))
-        print(f"wrote {out / 'summary.json'} and {out / 'comparison.png'}")
+        page = "" if args.no_replay else f" and {out / 'replay.html'}"
+        print(f"wrote {out / 'summary.json'}, {out / 'comparison.png'}{page}")
         ok = ok and all(outcome.values())
         if args.sweep:
             sweep = sweep_paper(args.scenario, sim, offset_m=args.sweep_offset)

@@ -143,6 +143,7 @@ def test_measured_velocity_is_fused() -> None:
     [
         ({"t": float("nan")}, "t"),
         ({"t": "1.0"}, "t"),
+        ({"t": 1e300}, "t"),  # |t| <= MAX_TIME_S: the covariance's h^3 overflowed
         ({"center": [0.0, 0.0]}, "center"),
         ({"covariance": -np.eye(3)}, "covariance"),
         ({"covariance": [[1.0, 2.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]}, "covariance"),
@@ -161,6 +162,9 @@ def test_unknown_track_and_bad_params() -> None:
     tracker = Tracker([SHAPE])
     with pytest.raises(InvalidInput, match="track_id"):
         tracker.update(Observation(7, 0.0, [0.0, 0.0, 0.0]))
+    tracker.update(Observation(0, 0.0, [0.0, 0.0, 0.0]))
+    with pytest.raises(InvalidInput, match="^t: "):
+        tracker.obstacles(-1e300)
     with pytest.raises(InvalidInput, match="stale_command_scale"):
         TrackerParams(stale_command_scale=2.0)
     with pytest.raises(InvalidInput, match="acceleration_noise"):

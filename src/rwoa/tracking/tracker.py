@@ -42,17 +42,25 @@ import numpy as np
 
 from rwoa._validate import finite_array, nonnegative_scalar, positive_scalar
 from rwoa.errors import InvalidInput
-from rwoa.obstacles import AXIS_RANGE, MAX_SPEED, Obstacle
-from rwoa.rotations import as_rotation_matrix, exp_so3, log_so3
+from rwoa.obstacles import AXIS_RANGE, MAX_SPEED, MAX_TIME_S, Obstacle
+from rwoa.rotations import (
+    as_rotation_matrix,
+    exp_so3,
+    log_so3,
+    matrix_to_quat_wxyz,
+    quat_wxyz_to_matrix,
+)
 from rwoa.tracking import filter as kf
 
 
 def _time(field_name: str, value: Any) -> float:
     ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
     number = float(value) if ok else math.nan
-    ok = ok and math.isfinite(number)
+    ok = ok and math.isfinite(number) and abs(number) <= MAX_TIME_S
     if not ok:
-        raise InvalidInput(field_name, value, "a finite time [s], a real number")
+        raise InvalidInput(
+            field_name, value, f"a finite time [s], a real number, |t| <= {MAX_TIME_S:g}"
+        )
     return number
 
 
@@ -214,6 +222,9 @@ class Track:
     rotation_t: float | None = None  # time of the newest observed orientation [s]
     updates: int = 0
     ignored: int = 0  # observations older than the newest one
+    # the shape with its margin grown by k growth steps, built (validated) once per k: a
+    # snapshot is then a with_pose of it (25 us) instead of a validated Obstacle (200 us)
+    grown: dict[int, Obstacle] = field(default_factory=dict)
 
 
 class Tracker:
@@ -310,7 +321,9 @@ class Tracker:
         error = log_so3(measured @ predicted.T)  # world-frame rotation error (3,)
         reset = kf.Gaussian(np.concatenate((np.zeros(3), prior.mean[3:])), prior.covariance)
         posterior = _fuse(reset, error, noise, spin, p.angular_velocity_sigma_radps)
-        track.rotation, track.rotation_t = exp_so3(posterior.mean[:3]) @ predicted, observation.t
+        # through the quaternion: the product of many rotations drifts from orthonormal
+        rotation = quat_wxyz_to_matrix(matrix_to_quat_wxyz(exp_so3(posterior.mean[:3]) @ predicted))
+        track.rotation, track.rotation_t = rotation, observation.t
         track.spin = kf.Gaussian(
             np.concatenate((np.zeros(3), posterior.mean[3:])), posterior.covariance
         )
@@ -349,21 +362,21 @@ class Tracker:
             estimate = self.estimate(key, t)
             if estimate is None:
                 continue
-            growth = min(p.margin_sigmas * estimate.position_sigma_m, p.max_growth_m)
-            growth = math.ceil(growth / p.growth_step_m - 1e-9) * p.growth_step_m
-            shape = track.shape
-            scaled = np.minimum(shape.axes * shape.margin + growth, AXIS_RANGE[1])
+            if not np.all(np.isfinite(estimate.center)):
+                raise InvalidInput("t", t, "a time at which the tracks' predictions are finite")
+            growth = p.margin_sigmas * estimate.position_sigma_m
+            if not growth < p.max_growth_m:  # also NaN: a covariance overflowed by a huge age
+                growth = p.max_growth_m
+            steps = math.ceil(growth / p.growth_step_m - 1e-9)
+            shape = track.grown.get(steps)
+            if shape is None:  # a few dozen at most: max_growth_m / growth_step_m
+                shape = track.grown[steps] = _grown(track.shape, steps * p.growth_step_m)
             snapshots.append(
-                Obstacle(
-                    center=estimate.center,
-                    axes=shape.axes,
-                    powers=shape.powers,
-                    orientation=estimate.rotation,
-                    linear_velocity=estimate.linear_velocity,
-                    angular_velocity=estimate.angular_velocity,
-                    margin=scaled / shape.axes,
-                    reactivity=shape.reactivity,
-                    smoothing=shape.smoothing,
+                shape.with_pose(
+                    estimate.center,
+                    estimate.rotation,
+                    estimate.linear_velocity,
+                    estimate.angular_velocity,
                 )
             )
         return snapshots
@@ -383,6 +396,20 @@ class Tracker:
                 stale.append(key)
         scale = self.params.stale_command_scale if (stale or missing) else 1.0
         return WatchdogState(scale, tuple(stale), tuple(missing), oldest)
+
+
+def _grown(shape: Obstacle, growth: float) -> Obstacle:
+    """``shape`` with its margin-scaled semi-axes ``eta a`` grown by ``growth`` [m]."""
+    scaled = np.minimum(shape.axes * shape.margin + growth, AXIS_RANGE[1])
+    return Obstacle(
+        center=shape.center,
+        axes=shape.axes,
+        powers=shape.powers,
+        orientation=shape.orientation,
+        margin=scaled / shape.axes,
+        reactivity=shape.reactivity,
+        smoothing=shape.smoothing,
+    )
 
 
 def _fuse(

@@ -20,7 +20,9 @@ and every safety check are the default family's, from the same per-scenario gene
 
   - ``pass``: straight through at constant velocity (``constant_velocity``);
   - ``stop``: comes and stops with its surface ``gap`` short of that position (``gap``
-    uniform in :data:`STOP_GAP_M`, negative: over it), then stands there to the end;
+    uniform in :data:`STOP_GAP_M`, negative: over it), or earlier where it would come
+    within the target check's bound (+ 2 cm) of the final arm (a lower bound of the
+    distance), then stands there to the end;
   - ``turn``: comes as ``stop`` does, then turns by an angle uniform in :data:`TURN_DEG`
     (a torso about the vertical) and leaves at the same speed;
   - ``linger``: comes as ``stop`` does, stays for a time uniform in :data:`LINGER_S`,
@@ -53,7 +55,13 @@ from rwoa.bench.generate import (
     scenario_rng,
 )
 from rwoa.bench.nominal_path import NominalPath, part_state
-from rwoa.bench.panda_geometry import BODY_POINTS, base_gap, robot_chain
+from rwoa.bench.panda_geometry import (
+    BODY_POINTS,
+    CHAIN_RADIUS,
+    base_gap,
+    chain_distance,
+    robot_chain,
+)
 from rwoa.bench.suite_config import SuiteConfig
 from rwoa.errors import InvalidInput, RwoaError
 from rwoa.obstacles import ConstantVelocity, Motion, MovingObstacle, Obstacle, Waypoints
@@ -142,14 +150,13 @@ def _motion(
     start: np.ndarray,
     velocity: np.ndarray,
     orientation: np.ndarray,
-    t_cross: float,
-    stop_distance: float,
+    t_stop: float,
     torso: bool,
     duration: float,
 ) -> tuple[dict, Motion]:
     """The motion table and model of ``kind`` (see the module notes): from ``start`` [m]
-    at ``velocity`` [m/s], the centre at ``start + velocity t_cross`` at ``t_cross`` [s]
-    unless it stops ``stop_distance`` [m] before; ``orientation`` (w, x, y, z) constant."""
+    at ``velocity`` [m/s] (``pass``: for ever; else until ``t_stop`` [s]);
+    ``orientation`` (w, x, y, z) constant."""
     speed = float(np.linalg.norm(velocity))
     if kind == "pass":
         table = {
@@ -160,7 +167,6 @@ def _motion(
         }
         return table, ConstantVelocity(start, velocity, orientation=orientation)
     direction = velocity / speed
-    t_stop = max(t_cross - stop_distance / speed, 1e-3)
     stop = start + velocity * t_stop
     times, positions = [0.0, t_stop], [start, stop]
     if kind == "turn":
@@ -186,6 +192,24 @@ def _support(axes: np.ndarray, rotation: np.ndarray, direction: np.ndarray) -> f
     return float(np.linalg.norm(axes * (rotation.T @ direction)))
 
 
+def _stand_off(
+    start: np.ndarray,
+    direction: np.ndarray,
+    travel: float,
+    axes: np.ndarray,
+    chain_final: np.ndarray,
+    bound: float,
+) -> float:
+    """How far [m] an obstacle may go from ``start`` along ``direction`` (at most
+    ``travel``) while a lower bound of its clearance to the final arm (the chain of
+    :mod:`rwoa.bench.panda_geometry`) stays above ``bound`` + 2 cm."""
+    steps = np.arange(0.0, max(travel, 0.0) + 1e-9, 0.01)  # (S,) every 1 cm
+    centers = start + steps[:, None] * direction
+    lower = chain_distance(centers, chain_final) - CHAIN_RADIUS - float(np.max(axes))
+    close = np.flatnonzero(lower <= bound + 0.02)
+    return float(steps[close[0]] - 0.01) if close.size else travel
+
+
 def _draw_human(
     robot: RobotModel,
     rng: np.random.Generator,
@@ -193,9 +217,11 @@ def _draw_human(
     path: NominalPath,
     part: str,
     kind: str,
+    chain_final: np.ndarray,
 ) -> _Candidate | str:
     """One torso or hand aimed at ``part`` moving as ``kind``, or why the draw failed
-    ("too slow": no crossing time; "base": no direction that misses the base)."""
+    ("too slow": no crossing time; "base": no direction that misses the base).
+    ``chain_final``: the final arm's chain (:func:`rwoa.bench.panda_geometry.robot_chain`)."""
     torso = bool(rng.random() < 0.5)
     axes = np.array(TORSO_AXES_M if torso else HAND_AXES_M) * rng.uniform(*SIZE_SCALE)
     speed = BODY_SPEED_MPS if torso else HAND_SPEED_MPS
@@ -205,6 +231,7 @@ def _draw_human(
         return "too slow"
     t_cross = float(rng.uniform(earliest, config.crossing_time_s[1]))
     gap = float(rng.uniform(*STOP_GAP_M))
+    bound = float(np.max(config.margin_envelope_m)) + config.spawn_clearance_m  # _clear_bound
     point, part_velocity = part_state(robot, path, part, t_cross)
     duration = config.duration_s
     times = np.linspace(0.0, duration, int(speed * duration / 0.01) + 2)  # every <= 1 cm
@@ -214,9 +241,12 @@ def _draw_human(
         rotation = quat_wxyz_to_matrix(orientation)
         velocity = speed * direction
         start = point - velocity * t_cross
-        stop_distance = max(0.0, _support(axes, rotation, direction) + gap)
+        travel = speed * t_cross - max(0.0, _support(axes, rotation, direction) + gap)  # [m]
+        if kind == "stop":  # it stays: stand off the final arm by the target check's bound
+            travel = min(travel, _stand_off(start, direction, travel, axes, chain_final, bound))
+        t_stop = max(travel / speed, 1e-3)
         motion_table, motion = _motion(
-            kind, rng, start, velocity, orientation, t_cross, stop_distance, torso, duration
+            kind, rng, start, velocity, orientation, t_stop, torso, duration
         )
         centers = np.array([motion.state(float(t)).center for t in times])  # (S, 3)
         if np.min(base_gap(centers, rotation, axes)) > config.spawn_clearance_m:
@@ -249,7 +279,7 @@ def _place(
     placed: list[_Candidate] = []
     for part, kind in zip(parts, kinds, strict=True):
         for _ in range(_OBSTACLE_TRIES):
-            candidate = _draw_human(robot, rng, config, path, part, kind)
+            candidate = _draw_human(robot, rng, config, path, part, kind, chain)
             if isinstance(candidate, str):
                 reason = candidate
             else:

@@ -5,6 +5,7 @@ family's checks; the default family unchanged; `rwoa bench suite --family human`
 import numpy as np
 import pytest
 
+from rwoa.bench.families import draw_scenario
 from rwoa.bench.generate import generate_scenario
 from rwoa.bench.human import (
     BODY_SPEED_MPS,
@@ -31,7 +32,7 @@ def panda():
 
 @pytest.fixture(scope="module")
 def scenarios(panda):
-    return [generate_scenario(panda, 0, i, HUMAN) for i in range(COUNT)]
+    return [draw_scenario(panda, 0, i, HUMAN) for i in range(COUNT)]
 
 
 def _moving(scenario):
@@ -48,8 +49,8 @@ def _segment_speeds(motion):
 
 
 def test_human_scenarios_are_deterministic_per_seed(panda, scenarios):
-    assert generate_scenario(panda, 0, 3, HUMAN).to_dict() == scenarios[3].to_dict()
-    assert generate_scenario(panda, 1, 3, HUMAN).to_dict() != scenarios[3].to_dict()
+    assert draw_scenario(panda, 0, 3, HUMAN).to_dict() == scenarios[3].to_dict()
+    assert draw_scenario(panda, 1, 3, HUMAN).to_dict() != scenarios[3].to_dict()
     assert {s.category for s in scenarios} <= set(HUMAN_CATEGORIES)
     assert len({s.category for s in scenarios}) >= 3
     assert all(s.description.startswith(f"human {s.category}") for s in scenarios)
@@ -125,6 +126,8 @@ def test_the_default_family_draws_what_it_drew_before(panda):
     )
     with pytest.raises(InvalidInput):
         SuiteConfig(family="people")
+    with pytest.raises(InvalidInput):  # the default generator draws the default family only
+        generate_scenario(panda, 0, 0, HUMAN)
 
 
 def test_the_suite_runs_the_human_family(tmp_path):

@@ -462,12 +462,12 @@ def generate_scenario(
     robot: RobotModel, seed: int, index: int, config: SuiteConfig | None = None
 ) -> GeneratedScenario:
     """Scenario ``index`` of ``seed`` (see the module notes); ``robot`` is the Panda.
-    ``config.family == "human"`` draws from :mod:`rwoa.bench.human` instead."""
+    The default family only: :func:`rwoa.bench.families.draw_scenario` draws any family."""
     config = SuiteConfig() if config is None else config
-    if config.family == "human":
-        from rwoa.bench.human import generate_human_scenario  # it builds on this module
-
-        return generate_human_scenario(robot, seed, index, config)
+    if config.family != "default":
+        raise InvalidInput(
+            "config.family", config.family, "'default' (rwoa.bench.families.draw_scenario)"
+        )
     if int(index) != index or index < 0:
         raise InvalidInput("index", index, "an integer >= 0")
     rng = scenario_rng(seed, index)

@@ -35,7 +35,8 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 from rwoa.bench.backends import Backend, default_workers, make_backend
 from rwoa.bench.diagnosis import episode_diagnostics, failure_mode
-from rwoa.bench.generate import GeneratedScenario, SuiteConfig, generate_scenario
+from rwoa.bench.families import draw_scenario
+from rwoa.bench.generate import GeneratedScenario, SuiteConfig
 from rwoa.bench.report import is_success, scenario_stats, summarize, write_suite
 from rwoa.bench.results import flatten_metrics, result_columns, sort_rows
 from rwoa.errors import InvalidInput
@@ -115,7 +116,7 @@ def run_method(
 
 def run_suite_task(robot: RobotModel, task: SuiteTask) -> ScenarioResult:
     """Worker body: draw scenario ``task.index`` and run every method on it."""
-    scenario = generate_scenario(robot, task.seed, task.index, task.config)
+    scenario = draw_scenario(robot, task.seed, task.index, task.config)
     rows = [
         run_method(robot, scenario, method, task.simulator, task.faults) for method in task.methods
     ]

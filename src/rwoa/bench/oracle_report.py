@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from rwoa.bench.oracle_run import HOW_FIELDS
+from rwoa.bench.oracle_verify import HOW_FIELDS
 
 ORACLE_COLUMNS = (
     "scenario_id",

@@ -31,7 +31,12 @@ from rwoa.bench.oracle import (
     sample_trajectory,
     search_trajectory,
 )
-from rwoa.bench.oracle_verify import Verification, avoidance_summary, verify_trajectory
+from rwoa.bench.oracle_verify import (
+    HOW_FIELDS,
+    Verification,
+    avoidance_summary,
+    verify_trajectory,
+)
 from rwoa.errors import InvalidInput
 
 if TYPE_CHECKING:
@@ -40,18 +45,6 @@ if TYPE_CHECKING:
 
 LABELS = ("feasible", "unknown")
 """The only labels: proved by a verified trajectory, or not proved."""
-
-HOW_FIELDS = (
-    "ee_path_deviation_m",
-    "retreat_m",
-    "wait_s",
-    "elbow_displacement_m",
-    "off_path",
-    "retreat",
-    "wait",
-    "elbow_swing",
-)
-"""How a found solution avoided (:func:`rwoa.bench.oracle_verify.avoidance_summary`)."""
 
 
 class OracleOutcome(NamedTuple):
@@ -244,7 +237,6 @@ def run_oracle(
 
 
 __all__ = [
-    "HOW_FIELDS",
     "LABELS",
     "OracleOutcome",
     "OracleTask",

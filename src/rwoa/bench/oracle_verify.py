@@ -153,6 +153,19 @@ ELBOW_SWING_M = 0.10
 """Elbow displacement [m] from its nominal position (same time) counted as a swing."""
 
 
+HOW_FIELDS = (
+    "ee_path_deviation_m",
+    "retreat_m",
+    "wait_s",
+    "elbow_displacement_m",
+    "off_path",
+    "retreat",
+    "wait",
+    "elbow_swing",
+)
+"""How a found solution avoided (:func:`avoidance_summary`)."""
+
+
 def _longest_run(flags: np.ndarray) -> int:
     best = current = 0
     for flag in flags:
@@ -203,6 +216,7 @@ def avoidance_summary(
 
 __all__ = [
     "ELBOW_SWING_M",
+    "HOW_FIELDS",
     "OFF_PATH_M",
     "RETREAT_M",
     "WAIT_S",

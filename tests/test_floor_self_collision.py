@@ -155,3 +155,28 @@ def test_measured_every_control_period_and_held_in_between(panda):
     blocks = floor[:50].reshape(10, 5)
     np.testing.assert_array_equal(blocks, np.repeat(blocks[:, :1], 5, axis=1))
     assert np.all(np.diff(blocks[:, 0]) != 0.0)  # a new value every 5 samples
+
+
+def test_a_standing_robot_stands_on_the_floor_at_its_feet():
+    talos = load_robot("talos_left_arm")  # base frame at the pelvis, legs locked
+    simulator = KinematicSimulator(talos, [], SimOptions(physics_rate_hz=500, floor_height_m=-2.0))
+    probe = simulator._robot_probe
+    assert -1.1 < simulator.floor_height_m < -0.9  # the soles, not z = 0 at the pelvis
+    assert {
+        name.rsplit("_", 1)[0] for name in np.array(probe.geometry_names)[probe.floor_indices]
+    } >= {
+        "arm_left_4_link",
+        "gripper_left_base_link",
+    }
+    clearance = _measure(simulator, talos.q_default)  # the arm hangs below the pelvis frame
+    assert clearance.floor > 0.3 and clearance.self_clearance > 0.0
+    # mesh geoms: the lowest vertex equals MuJoCo's own distance to a plane 2 m down
+    model, data = simulator.model, simulator.data
+    plane = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    geoms = probe.geom_ids[probe.floor_indices]
+    to_plane = [
+        mujoco.mj_geomDistance(model, data, int(g), plane, 10.0, np.zeros(6)) for g in geoms
+    ]
+    np.testing.assert_allclose(
+        lowest_points(model, data, geoms), np.array(to_plane) - 2.0, atol=1e-9
+    )

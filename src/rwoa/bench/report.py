@@ -317,6 +317,11 @@ def print_report(report: dict[str, Any]) -> None:
             f"{_fmt(s['success_pct']):>7} {_fmt(s['median_min_clearance_m'], 3):>12} "
             f"{_fmt(s['median_time_to_target_s'], 2):>10} {_fmt(s['p99_step_time_us'], 0):>11}"
         )
+    floor_self = [
+        f"{method} {_fmt(s.get('floor_collision_pct'))} / {_fmt(s.get('self_collision_pct'))}"
+        for method, s in report["summary"].items()
+    ]
+    print("floor / self collision %: " + ", ".join(floor_self))
     for method, modes in report["failure_modes"].items():
         if modes:
             top = "; ".join(f"{m['mode']} ({m['count']})" for m in modes[:3])

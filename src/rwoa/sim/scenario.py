@@ -23,7 +23,7 @@ Format (every key is checked; unknown keys, wrong types and out-of-range values 
     [ds]
     type = "linear"                 # f(x) = -gain (x - target.position)
     gain = 1.0                      # [1/s], a scalar > 0 or a 3x3 matrix
-    # type = "seds"; model = "model.npz"  (relative to the scenario file)
+    # type = "learned"; model = "model.npz"  (any learner's file, relative to this file)
 
     [controller]                    # rwoa.control.ControllerParams fields
     influence_distance = 0.35       # d_i [m] (Eq 24)
@@ -187,7 +187,8 @@ class Scenario:
         target_position: (3,) [m].
         target_orientation: (4,) quaternion (w, x, y, z), or None for "initial" (the EE
             orientation at ``q0``).
-        ds_type: "linear" or "seds"; ds_gain: the linear gain; ds_model: the SEDS file.
+        ds_type: "linear", "learned" or "seds" (its older name); ds_gain: the linear gain;
+            ds_model: the learned model's file (it names its learner).
         obstacles: The moving obstacles; obstacle_names their names.
         duration_s, control_rate_hz, physics_rate_hz: [s], [Hz], [Hz].
         simulator: "mujoco" or "kinematic".
@@ -257,11 +258,11 @@ class Scenario:
         return self.target_position.copy(), rotation
 
     def make_ds(self):
-        """The DS of the ``[ds]`` table (SEDS through ``rwoa.ds.SEDS.load``)."""
-        if self.ds_type == "seds":
-            from rwoa.ds.seds import SEDS  # lazy: the DS-learning module
+        """The DS of the ``[ds]`` table (a learned one through ``rwoa.ds.load_ds``)."""
+        if self.ds_model is not None:
+            from rwoa.ds.learn import load_ds  # lazy: the DS-learning modules
 
-            return SEDS.load(self.ds_model)
+            return load_ds(self.ds_model)
         from rwoa.ds import LinearDS
 
         return LinearDS(attractor=self.target_position, gain=self.ds_gain)
@@ -323,15 +324,15 @@ def _parse_ds(value: Any, base: Path | None):
                 )
             return kind, matrix, None
         return kind, _number(gain, "ds.gain", 0.0, strict=True), None
-    if kind == "seds":
+    if kind in ("learned", "seds"):
         _check_keys(table, "ds", {"type", "model"}, ("model",))
         model = Path(_string(table["model"], "ds.model"))
         if not model.is_absolute() and base is not None:
             model = base / model
         if not model.is_file():
-            raise InvalidInput("ds.model", str(model), "an existing SEDS model file")
+            raise InvalidInput("ds.model", str(model), "an existing model file")
         return kind, None, model
-    raise InvalidInput("ds.type", kind, '"linear" or "seds"')
+    raise InvalidInput("ds.type", kind, '"linear", "learned" or "seds"')
 
 
 def _parse_motion(value: Any, path: str) -> Motion:

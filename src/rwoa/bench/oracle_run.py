@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from rwoa.bench.backends import Backend, default_workers, make_backend
-from rwoa.bench.generate import SuiteConfig, generate_scenario
+from rwoa.bench.families import draw_scenario
 from rwoa.bench.nominal_path import NominalPath, configuration_at, nominal_path
 from rwoa.bench.oracle import (
     OracleParams,
@@ -37,6 +37,7 @@ from rwoa.bench.oracle_verify import (
     avoidance_summary,
     verify_trajectory,
 )
+from rwoa.bench.suite_config import SuiteConfig
 from rwoa.errors import InvalidInput
 
 if TYPE_CHECKING:
@@ -137,9 +138,9 @@ def scenario_goal(robot: RobotModel, setup: EpisodeSetup, config: SuiteConfig) -
 
 
 def run_oracle_task(robot: RobotModel, task: OracleTask) -> dict[str, Any]:
-    """Worker body: draw scenario ``task.index`` and run the oracle on it; one row of
-    ``oracle.csv``."""
-    scenario = generate_scenario(robot, task.seed, task.index, task.config)
+    """Worker body: draw scenario ``task.index`` (of ``task.config.family``) and run the
+    oracle on it; one row of ``oracle.csv``."""
+    scenario = draw_scenario(robot, task.seed, task.index, task.config)
     setup = scenario.to_scenario("kinematic").episode_setup(robot)
     nominal = scenario_goal(robot, setup, task.config)
     rng = np.random.default_rng(np.random.SeedSequence(task.params.seed, spawn_key=(task.index,)))

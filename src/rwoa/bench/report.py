@@ -15,6 +15,7 @@ import numpy as np
 
 from rwoa.bench.diagnosis import describe_failure
 from rwoa.bench.generate import CATEGORIES, GeneratedScenario
+from rwoa.bench.human import HUMAN_CATEGORIES
 from rwoa.bench.results import write_results_csv
 
 
@@ -35,11 +36,13 @@ def is_success(row: dict[str, Any]) -> bool:
 
 def _categories(categories: Iterable[str]) -> tuple[str, ...]:
     """The default family's :data:`~rwoa.bench.generate.CATEGORIES` when every category
-    is one of them (all three, in order), else those present, in order of appearance."""
+    is one of them (all three, in order), else those present, in the order of
+    :data:`~rwoa.bench.human.HUMAN_CATEGORIES` (others after, in order of appearance)."""
     present = list(dict.fromkeys(categories))
     if all(c in CATEGORIES for c in present):
         return CATEGORIES
-    return tuple(present)
+    order = {c: k for k, c in enumerate(HUMAN_CATEGORIES)}
+    return tuple(sorted(present, key=lambda c: order.get(c, len(order))))
 
 
 def summarize(rows: list[dict[str, Any]], methods: Sequence[str]) -> dict[str, Any]:

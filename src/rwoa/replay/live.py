@@ -25,7 +25,13 @@ import numpy as np
 
 from rwoa.errors import InvalidInput, RwoaError
 from rwoa.replay.frames import RunFrames, SceneInfo, VisualPoser
-from rwoa.replay.scene import set_transform, static_commands, track_matrices, track_paths
+from rwoa.replay.scene import (
+    camera_commands,
+    set_transform,
+    static_commands,
+    track_matrices,
+    track_paths,
+)
 
 if TYPE_CHECKING:
     from rwoa.obstacles import Obstacle
@@ -82,7 +88,12 @@ class LiveView:
         self._last_sent = -math.inf
         q0 = np.asarray(q0, dtype=float)
         first = self._frame(q0, 0.0, obstacles)
-        for command in static_commands([first]):
+        from rwoa.replay.html import camera_pose
+
+        # The camera of the first frame, backed off: the motion to come is not known yet.
+        position, target = camera_pose([first])
+        camera = camera_commands(target + 1.6 * (position - target), target)
+        for command in static_commands([first]) + camera:
             window.send(command)
         self.publish(q0, obstacles)
 

@@ -168,6 +168,22 @@ def set_transform(path: str, matrix: np.ndarray) -> Any:
     return SetTransform(matrix, meshcat_path(path))
 
 
+def camera_commands(position: np.ndarray, target: np.ndarray) -> list[Any]:
+    """MeshCat commands that put the default camera at ``position`` looking at ``target``
+    (world frame [m]): the orbit centre is ``/Cameras/default``, and the camera under it
+    lives in a y-up frame (world x, z, -y)."""
+    from meshcat.commands import SetProperty
+
+    offset = np.asarray(position, dtype=float) - np.asarray(target, dtype=float)
+    centre = np.eye(4)
+    centre[:3, 3] = target
+    camera = meshcat_path("Cameras/default/rotated/<object>")
+    return [
+        set_transform("Cameras/default", centre),
+        SetProperty("position", [float(offset[0]), float(offset[2]), float(-offset[1])], camera),
+    ]
+
+
 def _translation(points: np.ndarray) -> np.ndarray:
     """(F, 4, 4) translations to ``points`` (F, 3); rows with NaN get a zero scale."""
     matrices = np.tile(np.eye(4), (points.shape[0], 1, 1))
@@ -251,6 +267,7 @@ def track_paths(visual_names: list[str], obstacles: int) -> list[str]:
 
 
 __all__ = [
+    "camera_commands",
     "frame_tracks",
     "meshcat_path",
     "pack_command",

@@ -293,7 +293,7 @@ def robot_from_meta(meta: dict[str, Any]) -> RobotModel:
         ee_frame=meta["ee_frame"],
         joints=meta["joint_names"],
         locked=meta["locked"],
-        ee_offset=offset[:3, 3],
+        ee_offset=offset[:3, 3].tolist(),
         name=meta.get("robot"),
     )
 

@@ -52,7 +52,8 @@ class VisualGeometry:
 
     Attributes:
         name: Pinocchio's name (``{link}_{k}``).
-        kind: ``"mesh"``, ``"box"``, ``"sphere"``, ``"cylinder"`` or ``"capsule"``.
+        kind: ``"mesh"``, ``"box"``, ``"sphere"``, ``"cylinder"`` or ``"capsule"`` (another
+            shape becomes a 2 cm ``"box"`` marker).
         mesh_path: The mesh file (``kind == "mesh"``), else None.
         scale: (3,) mesh scale; size: box (3,) full lengths [m], sphere (1,) radius,
             cylinder/capsule (2,) radius and length [m].
@@ -251,9 +252,9 @@ def _visual_geometry(item: Any) -> VisualGeometry:
         kind = "cylinder" if isinstance(shape, coal.Cylinder) else "capsule"
         size = np.array([shape.radius, 2.0 * shape.halfLength])
         return VisualGeometry(kind=kind, mesh_path=None, size=size, **common)
-    raise InvalidInput(
-        f"visual {item.name}", type(shape).__name__, "a mesh, box, sphere or cylinder"
-    )
+    # Another shape (a mesh whose file is gone, a plane...): a 2 cm box marks its place, so
+    # that the replay of a run never fails on a visual it cannot draw.
+    return VisualGeometry(kind="box", mesh_path=None, size=np.full(3, 0.02), **common)
 
 
 def _obstacle_poses(trajectory: Trajectory, rows: np.ndarray) -> np.ndarray:

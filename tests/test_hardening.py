@@ -275,3 +275,15 @@ def test_cli_checks_the_output_before_simulating(tmp_path, capsys) -> None:
             == 2
         )
         assert "--obstacles" in capsys.readouterr().err
+
+
+def test_complex_and_string_arrays_are_not_read_as_reals(panda: RobotModel) -> None:
+    """numpy drops an imaginary part (with a warning) and reads "1.5" as 1.5."""
+    with pytest.raises(InvalidInput, match="^q: "):
+        panda.evaluate(Q0.astype(complex), [], 0.3)
+    with pytest.raises(InvalidInput, match="^influence_distance: "):
+        panda.evaluate(Q0, [], "0.3")
+    with pytest.raises(InvalidInput, match="^center: "):
+        Obstacle(center=["0.1", "0.2", "0.3"], axes=[0.1] * 3)
+    with pytest.raises(InvalidInput, match="^axes: "):
+        Obstacle(center=[0.0] * 3, axes=np.array([0.1, 0.1, 0.1 + 1j]))

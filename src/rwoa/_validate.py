@@ -13,9 +13,13 @@ from rwoa.errors import InvalidInput
 def finite_array(field: str, value: ArrayLike, shape: tuple[int, ...] | None = None) -> np.ndarray:
     """Return ``value`` as a float array, checking it is finite and, if given, its shape."""
     try:
-        array = np.asarray(value, dtype=float)
+        raw = np.asarray(value)
+        kind = raw.dtype.kind
+        array = None if kind in "cUS" else raw.astype(float, copy=False)
     except (TypeError, ValueError) as exc:
         raise InvalidInput(field, value, "a finite numeric array") from exc
+    if array is None:  # numpy would drop an imaginary part, or read "1.5" as 1.5
+        raise InvalidInput(field, value, "finite real numbers (not complex numbers or strings)")
     if shape is not None and array.shape != shape:
         raise InvalidInput(field, value, f"an array of shape {shape}, not {array.shape}")
     if not np.all(np.isfinite(array)):

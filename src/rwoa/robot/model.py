@@ -379,7 +379,11 @@ class RobotModel:
                 checked (InvalidInput ``rows``: a row too few left an obstacle out, a
                 narrower row was read past its end); their values are trusted.
         """
-        if not influence_distance >= 0.0:
+        try:
+            distance_ok = influence_distance >= 0.0
+        except TypeError:  # a string, None, a complex number
+            distance_ok = False
+        if not distance_ok:
             raise InvalidInput("influence_distance", influence_distance, "a distance >= 0 [m]")
         # one size comparison (about 0.1 us on the loaded project machine, against a 28 us
         # control step); a full shape and dtype check cost 0.45 us

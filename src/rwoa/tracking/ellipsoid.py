@@ -89,7 +89,11 @@ def _khachiyan(x: np.ndarray, tolerance: float, max_iterations: int) -> tuple[np
     d1 = _DIM + 1
     for iteration in range(1, max_iterations + 1):
         scatter = lifted.T @ (lifted * u[:, None])  # (d+1, d+1)
-        m = np.einsum("ki,ij,kj->k", lifted, np.linalg.inv(scatter), lifted)  # (K,)
+        try:
+            inverse = np.linalg.inv(scatter)
+        except np.linalg.LinAlgError:  # rank checked, but nearly flat: name the input
+            raise InvalidInput("x", "nearly coplanar points", "points that span 3-D") from None
+        m = np.einsum("ki,ij,kj->k", lifted, inverse, lifted)  # (K,)
         far = int(np.argmax(m))
         support = np.flatnonzero(u > 0.0)
         near = int(support[np.argmin(m[support])])
@@ -111,12 +115,17 @@ def _from_weights(x: np.ndarray, u: np.ndarray, iterations: int, inliers: np.nda
     center = u @ x
     offset = x - center
     covariance = offset.T @ (offset * u[:, None])  # (3, 3)
-    shape = np.linalg.inv(covariance) / _DIM
+    try:
+        shape = np.linalg.inv(covariance) / _DIM
+    except np.linalg.LinAlgError:
+        raise InvalidInput("x", "nearly coplanar points", "points that span 3-D") from None
     shape = 0.5 * (shape + shape.T)
     # scale so that every point is inside (the stopping rule leaves up to 1 + tolerance)
     reach = np.einsum("ki,ij,kj->k", offset, shape, offset).max()
     shape = shape / reach
     values, vectors = np.linalg.eigh(shape)  # ascending values: descending axes
+    if not (np.all(np.isfinite(values)) and values[0] > 0.0):
+        raise InvalidInput("x", "nearly coplanar points", "points that span 3-D")
     axes = 1.0 / np.sqrt(values[::-1])
     rotation = vectors[:, ::-1]
     if np.linalg.det(rotation) < 0.0:
@@ -151,7 +160,7 @@ def _trimmed(x: np.ndarray, keep: int, steps: int = 20) -> np.ndarray:
         mean = x[kept].mean(axis=0)
         covariance = np.cov(x[kept].T) + 1e-12 * np.eye(_DIM)
         offset = x - mean
-        distance = np.einsum("ki,ij,kj->k", offset, np.linalg.inv(covariance), offset)
+        distance = np.einsum("ki,ij,kj->k", offset, np.linalg.pinv(covariance), offset)
         new = np.sort(np.argsort(distance)[:keep])
         if np.array_equal(new, np.sort(kept)):
             break
@@ -176,11 +185,15 @@ def robust_enclosing_ellipsoid(
     readmit = positive_scalar("readmit_scale", readmit_scale)
     if readmit < 1.0:
         raise InvalidInput("readmit_scale", readmit_scale, "a scale >= 1")
-    keep = len(x) - int(np.floor(fraction * len(x)))
+    keep = max(len(x) - int(np.floor(fraction * len(x))), _DIM + 1)
     inliers = np.zeros(len(x), dtype=bool)
     inliers[_trimmed(x, keep) if keep < len(x) else np.arange(len(x))] = True
     for _ in range(5):
-        fit = enclosing_ellipsoid(x[inliers], tolerance)
+        try:
+            fit = enclosing_ellipsoid(x[inliers], tolerance)
+        except InvalidInput:  # the kept points lie on a plane: trim nothing
+            inliers[:] = True
+            fit = enclosing_ellipsoid(x, tolerance)
         offset = x - fit.center
         reach = np.einsum("ki,ij,kj->k", offset, fit.shape, offset)
         grown = inliers | (reach <= readmit**2)

@@ -1,11 +1,14 @@
-"""Learn LASA handwriting shapes with SEDS and report reproduction and convergence.
+"""Learn LASA handwriting shapes with SEDS and the diffeomorphic learner; report
+reproduction and convergence.
 
     python examples/lasa_seds.py --headless --out lasa_seds_out
 
-For every shape and objective: fit SEDS on the 7 demonstrations (with the data set's
-velocities), reproduce each demonstration from its start for its duration, and report
-the swept error area [mm^2] and mean DTW distance [mm] per demonstration, the velocity
-RMSE [mm/s] on the demonstration samples, and whether the 7 demonstration starts plus
+For every shape and learner (SEDS with each objective, the diffeomorphic learner): fit
+on the 7 demonstrations (SEDS with the data set's velocities), reproduce each
+demonstration from its start, and report the mean nearest-point error (% of the
+shape's extent, :func:`rwoa.ds.demos.nearest_point_error`), the swept error area
+[mm^2] and mean DTW distance [mm] per demonstration (reproduced for its duration), the
+velocity RMSE [mm/s] on the demonstration samples, and whether the 7 demonstration starts plus
 ``--random-starts`` random starts (in the demonstrations' box grown by 10 % per side)
 reach the target within ``--tolerance`` mm after 10 times the longest demonstration's
 duration. Writes ``results.json`` and streamline PNGs of ``--plot-shape`` to ``--out``.
@@ -23,15 +26,26 @@ from pathlib import Path
 
 import numpy as np
 
-from rwoa.ds.demos import box_starts, convergence, load_lasa, reproduction_errors
-from rwoa.ds.seds import OBJECTIVES, SEDS
-from rwoa.ds.seds_fit import fit_seds
+from rwoa.ds.base import DynamicalSystem
+from rwoa.ds.demos import (
+    box_starts,
+    convergence,
+    lasa_names,
+    load_lasa,
+    nearest_point_error,
+    reproduction_errors,
+)
+from rwoa.ds.learn import fit_ds
+from rwoa.ds.seds import OBJECTIVES
+from rwoa.ds.seds_fit import common_target
 from rwoa.viz.streamlines import plot_streamlines
 
-DEFAULT_SHAPES = ("Angle", "CShape", "GShape", "JShape", "Leaf_1", "Sine", "Sshape", "Worm")
+METHODS = ("seds", "diffeomorphic")
 
 
-def call_latency(model: SEDS, point: np.ndarray, calls: int = 5000) -> tuple[float, float]:
+def call_latency(
+    model: DynamicalSystem, point: np.ndarray, calls: int = 5000
+) -> tuple[float, float]:
     """Median and p99 [us] of ``model(point)`` for one (d,) point, after a warm-up."""
     for _ in range(500):
         model(point)
@@ -54,20 +68,28 @@ def fraction_moving_away(trajectories: list[np.ndarray], attractor: np.ndarray) 
 
 
 def evaluate_shape(
-    name: str, objective: str, components: int, random_starts: int, tolerance: float, seed: int
-) -> tuple[dict, SEDS, list[np.ndarray]]:
-    """Fit one shape with one objective; return its result row, the model and the demos."""
+    name: str, learner: str, components: int, random_starts: int, tolerance: float, seed: int
+) -> tuple[dict, DynamicalSystem, list[np.ndarray]]:
+    """Fit one shape with one learner (``"diffeomorphic"`` or a SEDS objective); return its
+    result row, the model and the demos."""
     shape = load_lasa(name)
+    dt = float(np.mean(shape.dts))
     start = time.perf_counter()
-    model = fit_seds(
-        shape.trajectories,
-        float(np.mean(shape.dts)),
-        components,
-        objective,
-        velocities=shape.velocities,
-        seed=seed,
-    )
+    if learner == "diffeomorphic":
+        model = fit_ds(shape.trajectories, dt, learner)
+    else:
+        model = fit_ds(
+            shape.trajectories,
+            dt,
+            "seds",
+            n_components=components,
+            objective=learner,
+            velocities=shape.velocities,
+            seed=seed,
+        )
     fit_seconds = time.perf_counter() - start
+    _, extent = common_target(shape.trajectories)
+    nearest = nearest_point_error(model, shape.trajectories, shape.dts) / extent
     errors = reproduction_errors(model, shape.trajectories, shape.velocities, shape.dts)
     demo_starts = np.stack([trajectory[0] for trajectory in shape.trajectories])
     starts = np.concatenate(
@@ -78,16 +100,19 @@ def evaluate_shape(
     latency = call_latency(model, demo_starts[0])
     row = {
         "shape": name,
-        "objective": objective,
-        "components": components,
+        "learner": learner,
+        "components": components if learner != "diffeomorphic" else None,
+        "layers": model.metadata.get("layers"),
         "fraction_moving_away": fraction_moving_away(shape.trajectories, model.attractor),
         "fit_seconds": round(fit_seconds, 2),
-        "iterations": model.metadata["iterations"],
+        "iterations": model.metadata.get("iterations"),
+        "extent_mm": extent,
+        "nearest_point_error_percent": 100.0 * float(nearest.mean()),
+        "nearest_point_error_percent_worst_demo": 100.0 * float(nearest.max()),
         "swept_error_area_mm2": errors.swept_error_area,
         "dtw_distance_mm": errors.dtw_distance,
         "velocity_rmse_mm_s": errors.velocity_rmse,
         "reproduction_final_distance_mm": errors.final_distance,
-        "contraction_rate_per_s": model.contraction_rate,
         "starts": int(starts.shape[0]),
         "converged": int(result.converged.sum()),
         "max_final_distance_mm": float(result.final_distances.max()),
@@ -100,8 +125,12 @@ def evaluate_shape(
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--shapes", default=",".join(DEFAULT_SHAPES), help="comma-separated")
-    parser.add_argument("--objectives", default=",".join(OBJECTIVES), help="comma-separated")
+    single = [name for name in lasa_names() if not name.startswith("Multi_Models")]
+    parser.add_argument("--shapes", default=",".join(single), help="comma-separated")
+    parser.add_argument("--methods", default=",".join(METHODS), help="comma-separated")
+    parser.add_argument(
+        "--objectives", default=",".join(OBJECTIVES), help="SEDS objectives, comma-separated"
+    )
     parser.add_argument("--components", type=int, default=6, help="K (default 6)")
     parser.add_argument("--random-starts", type=int, default=100)
     parser.add_argument("--tolerance", type=float, default=0.5, help="[mm] (default 0.5)")
@@ -112,27 +141,31 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     shapes = [s for s in args.shapes.split(",") if s]
-    objectives = [o for o in args.objectives.split(",") if o]
+    methods = [m for m in args.methods.split(",") if m]
+    learners = [o for o in args.objectives.split(",") if o] if "seds" in methods else []
+    learners += ["diffeomorphic"] if "diffeomorphic" in methods else []
     args.out.mkdir(parents=True, exist_ok=True)
     rows, plots = [], []
-    header = f"{'shape':10s} {'objective':10s} {'away':>5s} {'SEA mm2':>9s} {'DTW mm':>7s} "
-    print(header + f"{'vRMSE':>7s} {'conv':>8s} {'fit s':>6s} {'call us':>8s}")
+    header = f"{'shape':16s} {'learner':13s} {'away':>5s} {'NPE %':>6s} {'SEA mm2':>9s} "
+    print(header + f"{'DTW mm':>7s} {'vRMSE':>7s} {'conv':>8s} {'fit s':>6s} {'call us':>8s}")
     for name in shapes:
-        for objective in objectives:
+        for learner in learners:
             row, model, trajectories = evaluate_shape(
-                name, objective, args.components, args.random_starts, args.tolerance, args.seed
+                name, learner, args.components, args.random_starts, args.tolerance, args.seed
             )
             rows.append(row)
             print(
-                f"{name:10s} {objective:10s} {row['fraction_moving_away']:5.2f} "
+                f"{name:16s} {learner:13s} {row['fraction_moving_away']:5.2f} "
+                f"{row['nearest_point_error_percent']:6.2f} "
                 f"{row['swept_error_area_mm2']:9.1f} {row['dtw_distance_mm']:7.2f} "
                 f"{row['velocity_rmse_mm_s']:7.2f} {row['converged']:>3d}/{row['starts']:<4d} "
                 f"{row['fit_seconds']:6.1f} {row['call_latency_us_median']:8.1f}",
                 flush=True,
             )
             if name == args.plot_shape or (args.plot_shape not in shapes and name == shapes[0]):
-                path = args.out / f"{name}_{objective}.png"
-                title = f"LASA {name}, SEDS ({objective}, K={args.components})"
+                path = args.out / f"{name}_{learner}.png"
+                what = learner if learner == "diffeomorphic" else f"SEDS {learner}"
+                title = f"LASA {name}, {what}"
                 plots.append(str(plot_streamlines(model, trajectories, path, title=title)))
     summary = {
         "command": " ".join(

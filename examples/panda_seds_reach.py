@@ -1,8 +1,11 @@
-"""Learn the Panda reaching DS of the shipped ``seds_reach`` scenario with SEDS, then run it.
+"""Learn the Panda reaching DS of the ``seds_reach`` scenario, then run the scenario with it.
 
 Demonstrations: five curved reaches (over an arc in z) from starts around the paper
-scenario's start to its target, 2 s each at 100 Hz. The model is written to
-``src/rwoa/scenarios/models/panda_reach_seds.npz`` (``--write``) or to ``--out``.
+scenario's start to its target, 2 s each at 100 Hz. The learner is ``--method`` (default
+:data:`rwoa.ds.DEFAULT_METHOD`, the diffeomorphic learner; ``seds`` for SEDS). The model
+is written to ``--out`` as ``panda_reach_seds.npz`` (the scenario's model file name) and
+the scenario runs with it; ``--write`` overwrites the shipped model instead (the shipped
+one is SEDS: ``--method seds --write`` regenerates it).
 
     python examples/panda_seds_reach.py --headless --out /tmp/seds_reach
 """
@@ -10,13 +13,14 @@ scenario's start to its target, 2 s each at 100 Hz. The model is written to
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
 
 import numpy as np
 
-from rwoa.ds import fit_seds
-from rwoa.scenario_run import run_scenario
+from rwoa.ds import DEFAULT_METHOD, METHODS, fit_ds
+from rwoa.scenario_run import load, run_scenario
 
 TARGET = np.array([0.399, 0.6, 0.295])
 START = np.array([0.399, 0.0, 0.345])
@@ -43,16 +47,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--headless", action="store_true", help="no windows (always true)")
     parser.add_argument("--out", default="seds_reach_out", help="output directory")
     parser.add_argument("--write", action="store_true", help="overwrite the shipped model")
-    parser.add_argument("--components", type=int, default=3)
+    parser.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD, help="learner")
+    parser.add_argument("--components", type=int, default=3, help="SEDS: Gaussians K")
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    model = fit_seds(demonstrations(), 0.01, args.components, seed=0)
-    path = SHIPPED if args.write else out / "panda_reach_seds.npz"
-    model.save(path)
-    result = run_scenario("seds_reach", "rwoa", "kinematic", out_dir=out, progress=False)
+    options = {"n_components": args.components, "seed": 0} if args.method == "seds" else {}
+    model = fit_ds(demonstrations(), 0.01, args.method, **options)
+    path = model.save(SHIPPED if args.write else out / "panda_reach_seds.npz")
+    scenario = dataclasses.replace(load("seds_reach"), ds_model=path)
+    result = run_scenario(scenario, "rwoa", "kinematic", out_dir=out, progress=False)
     summary = {k: result.metrics[k] for k in ("collision", "reached", "min_clearance_m")}
     summary["model"] = str(path)
+    summary["method"] = args.method
     print(json.dumps(summary, indent=2))
     return 0
 

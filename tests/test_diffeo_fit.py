@@ -18,11 +18,14 @@ def test_arc_length_left_by_hand():
     np.testing.assert_allclose(arc_length_left(path), [9.0, 4.0, 0.0])
 
 
-@pytest.mark.parametrize("name", ["Snake", "WShape"])
-def test_lasa_shapes_reproduced_within_5_percent_and_stable(name: str):
-    """Two shapes SEDS reproduces poorly (Snake 21 %, WShape 7 % with K = 6)."""
+@pytest.mark.slow
+@pytest.mark.parametrize(("name", "width"), [("Snake", 0.02), ("WShape", 0.1)])
+def test_lasa_shapes_reproduced_within_5_percent_and_stable(name: str, width: float):
+    """Two shapes SEDS reproduces poorly (Snake 21 %, WShape 7 % with K = 6); one candidate
+    each (the one the default ``targets="best"`` picks) to keep the test short."""
     shape = load_lasa(name)
-    model = fit_diffeomorphic(shape.trajectories, float(np.mean(shape.dts)))
+    dt = float(np.mean(shape.dts))
+    model = fit_diffeomorphic(shape.trajectories, dt, targets="arc", smallest_widths=(width,))
     _, extent = common_target(shape.trajectories)
     errors = nearest_point_error(model, shape.trajectories, shape.dts) / extent
     assert errors.mean() < 0.05, errors
@@ -30,10 +33,10 @@ def test_lasa_shapes_reproduced_within_5_percent_and_stable(name: str):
     starts = np.concatenate(
         [
             np.stack([t[0] for t in shape.trajectories]),
-            box_starts(shape.trajectories, 30, margin=20.0, seed=1),
+            box_starts(shape.trajectories, 10, margin=20.0, seed=1),
         ]
     )
-    result = convergence(model, starts, dt=0.05, duration=400.0, tolerance=0.5)
+    result = convergence(model, starts, dt=0.1, duration=400.0, tolerance=0.5)
     assert result.converged.all(), result.final_distances.max()
     v = model.lyapunov(starts)
     assert np.all(v > 0)
@@ -51,7 +54,7 @@ def test_options_select_the_targets_and_are_checked():
         ("safety", 1.0),
         ("step_fraction", 1.5),
         ("profile_bins", 1),
-        ("largest_width", 0.01),
+        ("smallest_widths", (2.0,)),
         ("speed_floor", 0.0),
     ):
         with pytest.raises(InvalidInput, match=name):

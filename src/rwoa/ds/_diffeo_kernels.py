@@ -13,7 +13,8 @@ matrix and no inverse of ``phi``: one forward pass stores every ``a_i``, one bac
 applies the K rank-one inverses to ``w`` (O(K d)).
 
 The velocity is ``f(x) = J_phi(x)^-1 (-g(r) (phi(x) - y*))`` with ``r = |phi(x) - y*|`` and
-``g(r) = s(r) / sqrt(r^2 + r0^2)``, ``s`` the piecewise-linear speed profile (knots, speeds).
+``g(r) = s(r) / sqrt(r^2 + r0^2)``, ``s`` the piecewise-linear speed profile (knots, speeds),
+and the result scaled down to at most ``max_speed`` (a positive factor: the same paths).
 """
 
 from __future__ import annotations
@@ -71,6 +72,7 @@ def velocities(
     knots: np.ndarray,
     speeds: np.ndarray,
     smoothing: float,
+    max_speed: float,
 ) -> np.ndarray:  # pragma: no cover - compiled
     """``f(x)`` (N, d) at points ``x`` (N, d) (module doc)."""
     count, d = x.shape
@@ -99,6 +101,11 @@ def velocities(
             scale = along / (1.0 + own)
             for j in range(d):
                 y[j] -= scale * displacements[i, j]
+        speed = 0.0
         for j in range(d):
-            out[n, j] = y[j]
+            speed += y[j] * y[j]
+        speed = math.sqrt(speed)
+        cap = max_speed / speed if speed > max_speed else 1.0
+        for j in range(d):
+            out[n, j] = cap * y[j]
     return out

@@ -5,7 +5,8 @@ Perrin & Schlehuber-Caissier (Systems & Control Letters 96, 2016) learn a diffeo
 
     f(x) = J_phi(x)^-1 (-g(r) (phi(x) - y*)),   y* = phi(x*),  r = |phi(x) - y*|,
 
-so that ``y = phi(x)`` obeys ``y_dot = -g(r) (y - y*)``: straight lines to ``y*``. Here
+so that ``y = phi(x)`` obeys ``y_dot = -g(r) (y - y*)``: straight lines to ``y*`` (up to the
+positive factor that caps ``|f|`` at ``max_speed``, which changes the pace, not the paths). Here
 ``g(r) = s(r) / sqrt(r^2 + r0^2)`` with ``s > 0`` a piecewise-linear speed profile (the
 demonstrations' speed as a function of the distance left), so ``|y_dot| = s(r)`` away
 from the target and the flow is linear (gain ``s(0) / r0``) near it.
@@ -36,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from rwoa._validate import finite_array, positive_scalar
+from rwoa._validate import finite_array, points, positive_scalar
 from rwoa.ds import _diffeo_kernels
 from rwoa.ds._model_file import read_model, write_model
 from rwoa.errors import InvalidInput
@@ -69,6 +70,10 @@ class DiffeomorphicDS:
     """``s(r)`` (M,) [m/s] > 0 at the knots; linear between, constant beyond the last."""
     smoothing: float
     """``r0`` [m] > 0: below it the flow in ``phi`` coordinates turns linear."""
+    max_speed: float = math.inf
+    """``|f(x)|`` cap [m/s] > 0: ``f`` is scaled down to it where ``J_phi`` is nearly
+    singular (a positive factor: the same paths, the same Lyapunov function; it keeps an
+    explicit integrator from overshooting)."""
     metadata: Mapping[str, Any] = field(default_factory=dict)
     """JSON-serializable facts about the fit."""
 
@@ -102,6 +107,9 @@ class DiffeomorphicDS:
         if np.any(speeds <= 0):
             raise InvalidInput("speeds", self.speeds, "values > 0 [m/s]")
         smoothing = positive_scalar("smoothing", self.smoothing)
+        max_speed = float(self.max_speed)
+        if not max_speed > 0:
+            raise InvalidInput("max_speed", self.max_speed, "a speed > 0 [m/s] (inf: no cap)")
         try:
             metadata = json.loads(json.dumps(dict(self.metadata)))
         except (TypeError, ValueError) as exc:
@@ -116,6 +124,7 @@ class DiffeomorphicDS:
             ("knots", knots),
             ("speeds", speeds),
             ("smoothing", smoothing),
+            ("max_speed", max_speed),
             ("metadata", MappingProxyType(metadata)),
             ("_rho2", rho2),
             ("_target_image", target_image),
@@ -156,16 +165,12 @@ class DiffeomorphicDS:
             self.knots,
             self.speeds,
             self.smoothing,
+            self.max_speed,
         )
         return out.reshape(x.shape)
 
     def _positions(self, x: np.ndarray) -> np.ndarray:
-        x = np.asarray(x, dtype=float)
-        if x.shape[-1:] != self.attractor.shape:
-            raise InvalidInput("x", x, f"points of shape (..., {self.attractor.size})")
-        if not np.isfinite(x).all():
-            raise InvalidInput("x", x, "finite values (no NaN or inf)")
-        return x
+        return points("x", x, self.attractor.size)
 
     def save(self, path: str | Path) -> Path:
         """Write the model to ``path`` (``.npz``, no pickles); returns the path written."""
@@ -179,7 +184,16 @@ class DiffeomorphicDS:
         return cls(**arrays, metadata=metadata)
 
 
-_STORED = ("attractor", "centers", "displacements", "widths", "knots", "speeds", "smoothing")
+_STORED = (
+    "attractor",
+    "centers",
+    "displacements",
+    "widths",
+    "knots",
+    "speeds",
+    "smoothing",
+    "max_speed",
+)
 
 
 __all__ = ["FORMAT_VERSION", "GRADIENT_BOUND", "LEARNER", "DiffeomorphicDS"]

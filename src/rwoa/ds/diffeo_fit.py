@@ -24,6 +24,7 @@ After Perrin & Schlehuber-Caissier (Systems & Control Letters 96, 2016), Algorit
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -155,12 +156,13 @@ def fit_diffeomorphic(
     step_fraction: float = 0.5,
     safety: float = 0.7,
     tolerance: float = 0.001,
-    smallest_width: float = 0.02,
+    smallest_widths: tuple[float, ...] = (0.02, 0.1),
     largest_width: float = 1.0,
     n_widths: int = 16,
     profile_bins: int = 25,
     speed_floor: float = 0.2,
     smoothing: float = 0.02,
+    speed_cap: float = 3.0,
     target_tolerance: float = 0.05,
 ) -> DiffeomorphicDS:
     """Learn a globally stable DS from demonstrations by diffeomorphic matching.
@@ -170,8 +172,9 @@ def fit_diffeomorphic(
         dt: sampling period [s] (for the speed profile).
         targets: the straight segment the mean demonstration is matched to: ``"chord"``
             (as long as the distance from its start to the target), ``"arc"`` (as long as
-            its path), or ``"best"``: fit both, keep the one whose reproductions of the
-            demonstrations are closer (:func:`rwoa.ds.demos.nearest_point_error`).
+            its path), or ``"best"``: both. With more than one candidate (targets times
+            ``smallest_widths``), all are fitted and the one whose reproductions of the
+            demonstrations are closest (:func:`rwoa.ds.demos.nearest_point_error`) is kept.
         max_layers: K, the most local translations in ``phi``.
         stages: the targets are approached in this many equal steps (a homotopy from the
             demonstration to the segment), each with ``max_layers / stages`` layers.
@@ -182,11 +185,14 @@ def fit_diffeomorphic(
             determinant is >= 1 - safety).
         tolerance: a stage ends when every sample is this close to its target
             (normalized units: a fraction of the extent).
-        smallest_width, largest_width, n_widths: the geometric grid of kernel widths
-            ``1 / rho`` (fractions of the extent) tried at every step.
+        smallest_widths, largest_width, n_widths: the geometric grids of kernel widths
+            ``1 / rho`` (fractions of the extent) tried at every step, one per smallest
+            width (wider kernels generalize better from the mean demonstration to the
+            others; narrower ones bend more sharply).
         profile_bins: knots of the speed profile over the data's distances.
         speed_floor: the profile's floor, as a fraction of the mean speed.
         smoothing: r0, as a fraction of the extent.
+        speed_cap: ``max_speed``, as a multiple of the demonstrations' largest speed.
         target_tolerance: how far, relative to the extent, the end points may lie from
             their mean.
 
@@ -203,10 +209,11 @@ def fit_diffeomorphic(
     step_fraction = positive_scalar("step_fraction", step_fraction)
     if step_fraction > 1.0:
         raise InvalidInput("step_fraction", step_fraction, "a number in (0, 1]")
-    smallest = positive_scalar("smallest_width", smallest_width)
     largest = positive_scalar("largest_width", largest_width)
-    if largest < smallest:
-        raise InvalidInput("largest_width", largest_width, f">= smallest_width ({smallest})")
+    smallest = [positive_scalar("smallest_widths", w) for w in np.atleast_1d(smallest_widths)]
+    if not smallest or max(smallest) > largest:
+        raise InvalidInput("smallest_widths", smallest_widths, f"widths <= {largest}, >= 1 of them")
+    n_widths = _positive_int("n_widths", n_widths)
     bins = _positive_int("profile_bins", profile_bins)
     if bins < 2:
         raise InvalidInput("profile_bins", profile_bins, "an integer >= 2")
@@ -217,7 +224,6 @@ def fit_diffeomorphic(
         step_fraction=step_fraction,
         safety=_fraction("safety", safety),
         tolerance=positive_scalar("tolerance", tolerance),
-        widths=1.0 / np.geomspace(smallest, largest, _positive_int("n_widths", n_widths)),
     )
     normalized = [(a - attractor) / extent for a in arrays]
     length = min(len(a) for a in normalized)
@@ -228,9 +234,14 @@ def fit_diffeomorphic(
         raise InvalidInput("trajectories", "a mean demonstration starting at its end", "motions")
     speed_floor = _fraction("speed_floor", speed_floor)
     smoothing = positive_scalar("smoothing", smoothing)
+    cap = positive_scalar("speed_cap", speed_cap)
+    top_speed = max(float(np.linalg.norm(np.diff(a, axis=0), axis=1).max()) for a in arrays) / dt
     candidates = []
-    for chord in (True, False) if targets == "best" else (targets == "chord",):
-        layers, points, goal = _match_in_stages(mean, chord, settings)
+    for chord, width in itertools.product(
+        (True, False) if targets == "best" else (targets == "chord",), smallest
+    ):
+        widths = 1.0 / np.geomspace(width, largest, n_widths)
+        layers, points, goal = _match_in_stages(mean, chord, settings, widths)
         shape_only = DiffeomorphicDS(
             attractor=attractor,
             centers=attractor + extent * layers.centers,
@@ -254,6 +265,7 @@ def fit_diffeomorphic(
             "max_layers": settings.max_layers,
             "stages": settings.stages,
             "targets": "chord" if chord else "arc",
+            "smallest_width": width,
             "initial_matching_error": float(np.mean(np.linalg.norm(goal - points, axis=1))),
             "final_matching_error": float(np.mean(np.linalg.norm(goal - layers.matched, axis=1))),
             "safety": settings.safety,
@@ -266,17 +278,19 @@ def fit_diffeomorphic(
             knots=knots,
             speeds=speeds,
             smoothing=smoothing * extent,
+            max_speed=cap * top_speed,
             metadata=metadata,
         )
         candidates.append(model)
     if len(candidates) == 1:
         return candidates[0]
-    errors = [float(nearest_point_error(m, arrays, [dt] * len(arrays)).mean()) for m in candidates]
+    # chosen on reproductions at twice the step for 1.5 times the duration (cheaper)
+    errors = [
+        float(nearest_point_error(m, arrays, [2 * dt] * len(arrays), 0.75).mean() / extent)
+        for m in candidates
+    ]
     best = candidates[int(np.argmin(errors))]
-    metadata = {
-        **best.metadata,
-        "candidate_errors": dict(zip(("chord", "arc"), errors, strict=True)),
-    }
+    metadata = {**best.metadata, "candidate_errors": errors}
     return dataclasses.replace(best, metadata=metadata)
 
 
@@ -289,11 +303,10 @@ class MatchSettings(NamedTuple):
     step_fraction: float
     safety: float
     tolerance: float  # normalized units
-    widths: np.ndarray  # (R,) rho, normalized units
 
 
 def _match_in_stages(
-    mean: np.ndarray, chord: bool, settings: MatchSettings
+    mean: np.ndarray, chord: bool, settings: MatchSettings, widths: np.ndarray
 ) -> tuple[Layers, np.ndarray, np.ndarray]:
     """Match ``mean`` (T, d) to its straight segment through ``settings.stages`` goals:
     returns the layers, the matched samples (N, d) and their targets (N, d)."""
@@ -308,7 +321,7 @@ def _match_in_stages(
             settings.tolerance,
             settings.step_fraction,
             settings.safety,
-            settings.widths,
+            widths,
         )
         parts.append(part)
         current = part.matched

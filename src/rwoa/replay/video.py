@@ -201,9 +201,16 @@ def _overlay(image: np.ndarray, run: RunFrames, k: int) -> np.ndarray:
     return np.asarray(picture)
 
 
-def _brighten(mujoco: Any, scene: Any) -> None:
-    """Light grey robot, a brighter headlight and a light sky: the simulator's model is
-    built for physics, with MuJoCo's dark defaults."""
+def _floor_height(run: RunFrames) -> float:
+    """z = 0, or 10 cm below the lowest visual link origin when that is more than 20 cm
+    below z = 0 (a standing humanoid: Talos' feet are 1 m below its base)."""
+    lowest = float(np.min(run.visual_pose[0, :, 2, 3], initial=0.0))
+    return lowest - 0.1 if lowest < -0.2 else 0.0
+
+
+def _brighten(mujoco: Any, scene: Any, floor_height_m: float) -> None:
+    """Light grey robot, a brighter headlight and the floor at ``floor_height_m``: the
+    simulator's model is built for physics, with MuJoCo's dark defaults."""
     model = scene.model
     robot = np.ones(model.ngeom, dtype=bool)
     robot[scene.obstacle_geom_ids] = False
@@ -212,6 +219,7 @@ def _brighten(mujoco: Any, scene: Any) -> None:
         robot[floor] = False
         model.geom_size[floor, :2] = 8.0  # drawn only: to the horizon
         model.geom_rgba[floor] = [0.55, 0.6, 0.65, 1.0]
+        model.geom_pos[floor, 2] = floor_height_m
     model.geom_rgba[robot] = [0.85, 0.85, 0.88, 1.0]
     model.geom_rgba[scene.obstacle_geom_ids] = [0.88, 0.31, 0.18, 0.8]
     model.vis.headlight.ambient[:] = 0.35
@@ -231,7 +239,7 @@ def render_frames(
     model = scene.model
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
     model.vis.global_.offheight = max(model.vis.global_.offheight, height)
-    _brighten(mujoco, scene)
+    _brighten(mujoco, scene, _floor_height(run))
     data = mujoco.MjData(model)
     try:
         renderer = mujoco.Renderer(model, height, width)

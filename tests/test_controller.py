@@ -271,7 +271,7 @@ def test_a_user_strategy_plugs_in_by_composition_and_by_registry(panda: RobotMod
         np.testing.assert_array_equal(registered.step(Q0, 0.0, near, 0.01), np.zeros(7))
     finally:
         unregister_method("freeze")
-    assert method_names() == ("none", "ds", "rwoa", "apf", "neo")
+    assert method_names() == ("none", "ds", "rwoa", "apf", "neo", "predictive")
     with pytest.raises(InvalidInput, match="name"):
         make_controller("freeze", panda, ds)
     with pytest.raises(InvalidInput, match="name"):

@@ -32,6 +32,10 @@ class Method:
     """Whether the safety velocity of Eq 25-27 pushes the EE out of the margin."""
     summary: str
     """One line for ``--help`` and the docs."""
+    measured_reference: bool = False
+    """Whether the task velocity is computed at the measured EE position each step
+    instead of at the integrated reference ``xi_d`` of Eq 2 (for strategies that may
+    leave the DS path: the DS then resumes from where the EE is)."""
 
 
 _AVOIDANCE = "rwoa.control.avoidance"
@@ -46,19 +50,25 @@ _BUILT_IN = (
            "peer: Khatib's potential field at every near pair"),
     Method("neo", f"{_AVOIDANCE}.velocity_damper:VelocityDamper", False, False,
            "peer: NEO's velocity-damper QP (qpsolvers)"),
+    Method("predictive", f"{_AVOIDANCE}.predictive:Predictive", False, False,
+           "a QP over joint velocities: the DS as its objective, predicted distances of "
+           "every near pair, self and floor as rows; joint position, velocity and "
+           "acceleration limits", measured_reference=True),
 )  # fmt: skip
 
 PAPER_METHODS = ("none", "ds", "rwoa")
 """The paper's three methods (Section VI)."""
 PEER_METHODS = ("apf", "neo")
 """Peer methods from the literature."""
+NEW_METHODS = ("predictive",)
+"""Methods of this project beyond the paper (``docs/predictive.md``)."""
 
 _REGISTRY: dict[str, Method] = {method.name: method for method in _BUILT_IN}
 
 
 def method_names() -> tuple[str, ...]:
     """Every registered method name, in registry order (the built-ins first:
-    ``none, ds, rwoa, apf, neo``)."""
+    ``none, ds, rwoa, apf, neo, predictive``)."""
     return tuple(_REGISTRY)
 
 
@@ -84,7 +94,7 @@ def register_method(
     if not isinstance(name, str) or not name.isidentifier():
         raise InvalidInput("name", name, "a method name (letters, digits, underscores)")
     if name in {m.name for m in _BUILT_IN}:
-        raise InvalidInput("name", name, f"a name other than the built-in {method_names()[:5]}")
+        raise InvalidInput("name", name, f"a name other than the built-in {method_names()[: len(_BUILT_IN)]}")
     if not callable(strategy):
         raise InvalidInput("strategy", strategy, "a zero-argument factory of a strategy")
     entry = Method(name, strategy, bool(modulate), bool(safety), summary)
@@ -95,5 +105,5 @@ def register_method(
 def unregister_method(name: str) -> None:
     """Remove a user's method registered with :func:`register_method`."""
     if name not in _REGISTRY or name in {m.name for m in _BUILT_IN}:
-        raise InvalidInput("name", name, f"a user's method, one of {method_names()[5:]}")
+        raise InvalidInput("name", name, f"a user's method, one of {method_names()[len(_BUILT_IN) :]}")
     del _REGISTRY[name]

@@ -94,6 +94,7 @@ class WholeBodyController:
         safety: bool,
         target_orientation: np.ndarray | None = None,
         name: str = "custom",
+        measured_reference: bool = False,
     ):
         if not callable(ds) or not hasattr(ds, "attractor"):
             raise InvalidInput("ds", ds, "a DynamicalSystem: callable with an attractor")
@@ -109,6 +110,9 @@ class WholeBodyController:
             raise InvalidInput("params", params, "a ControllerParams or None")
         self.modulate = bool(modulate)
         self.safety = bool(safety)
+        self.measured_reference = bool(measured_reference)
+        """Whether each step computes the task velocity at the measured EE position
+        (the reference is re-anchored there) instead of at the integrated xi_d."""
         self.name = name
         self.target_rotation = (
             None
@@ -127,6 +131,9 @@ class WholeBodyController:
         self.goal_rotation: np.ndarray | None = self.target_rotation
         """R_goal (3, 3): ``target_orientation``, else the EE's at the first step."""
         self.last = None
+        strategy_reset = getattr(self.strategy, "reset", None)
+        if callable(strategy_reset):  # a strategy with a state of its own
+            strategy_reset()
 
     @property
     def reference(self) -> np.ndarray | None:
@@ -207,7 +214,7 @@ class WholeBodyController:
         # the reference xi_d: integrated by the kernel from the last step's output (Eq 2:
         # the same arithmetic as ``self.reference``, without a numpy call per step)
         previous, step_scale = self._vectors, self._step_scale
-        if previous is None:  # anchored at the measured position
+        if previous is None or self.measured_reference:  # anchored at the measured position
             previous, step_scale = _anchored(ee_position), 0.0
         ds = self.ds
         if type(ds) is LinearDS and ds.attractor.shape == (3,):  # evaluated in the kernel
@@ -361,4 +368,5 @@ def make_controller(
         safety=entry.safety,
         target_orientation=target_orientation,
         name=name,
+        measured_reference=entry.measured_reference,
     )

@@ -1,0 +1,396 @@
+"""Predictive whole-body avoidance (``predictive``): one small QP per control step over
+the joint velocities, with the obstacles extrapolated at constant velocity.
+
+Per step, at joints ``q`` with the last command ``dq_prev``:
+
+* **Objective.** Track the task velocity ``x_dot`` (6,) the controller computed (the
+  paper's modulated DS at the EE, Eq 3-11, with pose feedback): ``|W (J dq - x_dot)|^2``
+  with ``W = diag(1, 1, 1, w_o, w_o, w_o)``; below it, a posture term
+  ``lambda_p |dq - k_p (q_home - q)|^2`` (``q_home``: the joints at the first step after
+  a reset, so the redundancy comes back after an evasion) and a smoothing term
+  ``lambda_s |dq - dq_prev|^2``. The task is an objective, not a constraint: where
+  safety needs it, the EE leaves its DS path, waits or backs off, and once clear the DS
+  (which converges) brings it to the target.
+* **Safety, now.** For every (shape, obstacle) pair within reach, a barrier on the
+  distance rate relative to the obstacle's own motion,
+  ``n^T (J_p dq - v_obs) >= -gamma (d - d_s)`` (a first-order control barrier function;
+  NEO's velocity damper has this form with ``gamma = xi / (d_i - d_s)``). Its reach
+  grows with the fastest obstacle (``d_s + 0.2 m + v_max / gamma``).
+* **Safety, predicted.** For each horizon ``tau`` (``horizons_s``), the obstacles are
+  moved ``tau`` ahead at constant velocity (:mod:`~rwoa.control.avoidance.prediction`)
+  and the arm to ``q + dq_prev tau``; every pair within ``d_s + near_distance`` there
+  gives ``d_tau + tau n^T J_p (dq - dq_prev) >= d_s``: the command, held for ``tau``,
+  must keep the pair apart. This acts on the time to collision: a pair predicted to
+  meet in ``tau`` asks for an escape speed ``(d_s - d_tau) / tau`` now, small when the
+  meeting is far ahead, and in the direction that leaves the obstacle's *future*
+  position (sideways out of its path, where the present normal would say backwards).
+* **Limits.** Joint positions (with the braking distance ``dq^2 / (2 a_max)``),
+  velocities, and accelerations ``|dq - dq_prev| <= a_max dt`` as bounds.
+
+The safety rows are soft (a slack each, weighted ``slack_weight``, the predicted ones
+less the farther they look): when the obstacles leave no safe command, the QP takes the
+least unsafe one instead of none. Solved with daqp (dense active set; 7 joints plus one
+slack per row). The choice and its alternatives are in ``docs/predictive.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from rwoa.control.avoidance.prediction import (
+    Pairs,
+    extrapolated_rows,
+    fastest_obstacle,
+    near_pairs,
+    obstacle_point_velocity,
+)
+from rwoa._layout import LINEAR_VELOCITY
+from rwoa.control.params import ControllerParams
+from rwoa.control.strategy import Command, DistanceNeeds
+from rwoa.errors import InvalidInput
+from rwoa.obstacles import Obstacle
+
+if TYPE_CHECKING:
+    from rwoa.robot.model import CriticalPoint, KinematicState, RobotModel
+
+ACCELERATION_LIMITS = {"panda": (15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0)}
+"""Joint acceleration limits [rad/s^2] by robot name: the Panda's from Franka's
+datasheet (Franka Control Interface, "Limits for Panda"). URDFs carry none."""
+DEFAULT_ACCELERATION = 10.0
+"""[rad/s^2] for every joint of a robot not in :data:`ACCELERATION_LIMITS` (override
+with ``PredictiveParams.acceleration_limits``)."""
+
+_INFINITY = 1e30  # daqp's "no bound"
+
+
+@dataclass(frozen=True)
+class PredictiveParams:
+    """The ``predictive`` strategy's parameters (the module notes say what each does)."""
+
+    horizons_s: tuple[float, ...] = (0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
+    """Prediction horizons tau [s] (each > 0)."""
+    stop_distance: float = 0.02
+    """d_s [m]: the distance every pair keeps, now and predicted."""
+    barrier_rate: float = 5.0
+    """gamma [1/s] of the present barrier ``d_dot >= -gamma (d - d_s)``."""
+    max_reach: float = 1.2
+    """[m]: pairs farther than this are never considered."""
+    travel_m: float = 0.6
+    """[m]: each obstacle's horizons are stretched (up to 4 times) so that it travels at
+    least this far by the last one: a slow obstacle is seen to its closest approach."""
+    self_distance: float = 0.02
+    """[m]: the distance the arm keeps from itself and from the floor (z = 0)."""
+    self_reach: float = 0.12
+    """[m]: self and floor pairs closer than this give a barrier row."""
+    near_distance: float = 0.08
+    """[m]: a predicted pair gives a row when closer than ``d_s`` plus this."""
+    orientation_weight: float = 0.3
+    """w_o [m/rad]: weight of the angular task velocity against the linear one."""
+    posture_weight: float = 2e-3
+    """lambda_p: weight of the posture term."""
+    posture_gain: float = 1.0
+    """k_p [1/s]: the posture term's velocity toward ``q_home``."""
+    smoothing_weight: float = 1e-4
+    """lambda_s: weight of ``|dq - dq_prev|^2``."""
+    slack_weight: float = 1e4
+    """Weight of a present row's slack [(s/m)^2]; a predicted row at ``tau`` gets
+    ``slack_weight * horizons_s[0] / tau``."""
+    max_rows: int = 40
+    """Most safety rows per step (the most demanding are kept)."""
+    acceleration_limits: tuple[float, ...] | None = None
+    """[rad/s^2] per joint; None: :data:`ACCELERATION_LIMITS` by robot name, else
+    :data:`DEFAULT_ACCELERATION`."""
+
+    def __post_init__(self) -> None:
+        horizons = tuple(float(h) for h in self.horizons_s)
+        if not horizons or not all(math.isfinite(h) and 0 < h <= 5 for h in horizons):
+            raise InvalidInput("horizons_s", self.horizons_s, "horizons in (0, 5] s")
+        object.__setattr__(self, "horizons_s", tuple(sorted(horizons)))
+        for name in (
+            "stop_distance", "barrier_rate", "max_reach", "near_distance",
+            "orientation_weight", "posture_gain", "slack_weight",
+        ):  # fmt: skip
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise InvalidInput(name, value, "a finite number > 0")
+        for name in ("posture_weight", "smoothing_weight"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise InvalidInput(name, value, "a finite number >= 0")
+        if self.stop_distance >= self.max_reach:
+            raise InvalidInput("stop_distance", self.stop_distance, "< max_reach")
+        if not (isinstance(self.max_rows, int) and self.max_rows >= 1):
+            raise InvalidInput("max_rows", self.max_rows, "an integer >= 1")
+        if self.acceleration_limits is not None:
+            limits = np.asarray(self.acceleration_limits, dtype=float)
+            if limits.ndim != 1 or not np.all(np.isfinite(limits)) or np.any(limits <= 0):
+                raise InvalidInput(
+                    "acceleration_limits", self.acceleration_limits, "finite values > 0 [rad/s^2]"
+                )
+
+
+def acceleration_limits(robot: RobotModel, params: PredictiveParams) -> np.ndarray:
+    """Joint acceleration limits (n,) [rad/s^2] for ``robot`` (see
+    :attr:`PredictiveParams.acceleration_limits`)."""
+    if params.acceleration_limits is not None:
+        limits = np.array(params.acceleration_limits, dtype=float)
+        if limits.shape != (robot.dof,):
+            raise InvalidInput(
+                "acceleration_limits", params.acceleration_limits, f"{robot.dof} values"
+            )
+        return limits
+    known = ACCELERATION_LIMITS.get(robot.name)
+    if known is not None and len(known) == robot.dof:
+        return np.array(known)
+    return np.full(robot.dof, DEFAULT_ACCELERATION)
+
+
+def joint_bounds(
+    q: np.ndarray,
+    dq_prev: np.ndarray,
+    q_lower: np.ndarray,
+    q_upper: np.ndarray,
+    dq_max: np.ndarray,
+    ddq_max: np.ndarray,
+    buffer: float,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Joint-velocity bounds (lo, hi) (n,) [rad/s] for one period ``dt``: velocity limits,
+    acceleration limits around ``dq_prev``, and position limits (less ``buffer``) with
+    the braking distance: ``|dq| <= sqrt(2 a_max (room))`` and ``dq dt <= room``. Where
+    the acceleration bound cannot meet the position bound (a joint already braking
+    harder than it can), the bound is the acceleration-feasible value nearest to it."""
+    room_up = np.maximum(q_upper - buffer - q, 0.0)
+    room_down = np.maximum(q - q_lower - buffer, 0.0)
+    hi = np.minimum(np.minimum(dq_max, np.sqrt(2.0 * ddq_max * room_up)), room_up / dt)
+    lo = -np.minimum(np.minimum(dq_max, np.sqrt(2.0 * ddq_max * room_down)), room_down / dt)
+    step = ddq_max * dt
+    hi = np.minimum(hi, dq_prev + step)
+    lo = np.maximum(lo, dq_prev - step)
+    crossed = lo > hi
+    if crossed.any():  # brake as hard as the acceleration limit allows
+        middle = np.clip(np.where(hi < dq_prev - step, dq_prev - step, dq_prev + step), lo, hi)
+        lo = np.where(crossed, np.minimum(lo, middle), lo)
+        hi = np.where(crossed, lo, hi)
+    return lo, hi
+
+
+class Predictive:
+    """The ``predictive`` avoidance strategy (see the module notes)."""
+
+    def __init__(self, predictive: PredictiveParams | None = None):
+        import daqp  # deferred: only this strategy needs it
+
+        self._solve = daqp.solve
+        self.predictive = predictive if predictive is not None else PredictiveParams()
+        if not isinstance(self.predictive, PredictiveParams):
+            raise InvalidInput("predictive", predictive, "a PredictiveParams or None")
+        self.failed_solves = 0
+        """Steps whose QP daqp did not solve (the command then brakes)."""
+        self.slack_steps = 0
+        """Steps whose command could not meet every safety row (a slack was used)."""
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the last command and the home posture (``WholeBodyController.reset``)."""
+        self._dq_prev: np.ndarray | None = None
+        self._home: np.ndarray | None = None
+        self._ddq_max: np.ndarray | None = None
+        self._self_floor = None  # SelfAndFloor of the robot, built at the first step
+
+    def distances(self, params: ControllerParams) -> DistanceNeeds:
+        """None from the controller's evaluation: the strategy queries its own pairs."""
+        return DistanceNeeds(0.0, pairs=False)
+
+    # ------------------------------------------------------------------------------------
+    def command(
+        self,
+        robot: RobotModel,
+        params: ControllerParams,
+        state: KinematicState,
+        q: np.ndarray,
+        dt: float,
+        obstacles: Sequence[Obstacle],
+        rows: np.ndarray,
+        x_dot: np.ndarray,
+    ) -> Command:
+        """The QP's joint velocity (see the module notes); reports the closest present
+        pair as ``body``."""
+        p = self.predictive
+        n = robot.dof
+        if self._dq_prev is None or self._dq_prev.shape != (n,):
+            self._dq_prev = np.zeros(n)
+            self._home = q.copy()
+            self._ddq_max = acceleration_limits(robot, p)
+        dq_prev, home = self._dq_prev, self._home
+        lo, hi = joint_bounds(
+            q, dq_prev, robot.q_lower, robot.q_upper, robot.dq_max, self._ddq_max,
+            params.position_limit_buffer, dt,
+        )  # fmt: skip
+        closest = None
+        a_rows: list[np.ndarray] = []
+        b_rows: list[np.ndarray] = []
+        weights: list[np.ndarray] = []
+        if rows.shape[0]:
+            closest = self._safety_rows(robot, q, dq_prev, obstacles, rows, a_rows, b_rows, weights)
+        self._self_floor_rows(robot, q, a_rows, b_rows, weights)
+        jacobian = state.ee_jacobian
+        w = np.array([1.0, 1.0, 1.0, p.orientation_weight, p.orientation_weight, p.orientation_weight]) ** 2
+        regular = p.posture_weight + p.smoothing_weight
+        hessian = (jacobian.T * w) @ jacobian + regular * np.eye(n)
+        # the posture velocity in the null space of J: it does not bias the task
+        posture = p.posture_gain * (home - q)
+        posture -= np.linalg.lstsq(jacobian, jacobian @ posture, rcond=1e-6)[0]
+        gradient = -((jacobian.T * w) @ x_dot + p.posture_weight * posture + p.smoothing_weight * dq_prev)
+        dq = self._solved(hessian, gradient, lo, hi, a_rows, b_rows, weights, dq_prev)
+        self._dq_prev = dq
+        saturated = (dq <= lo + 1e-12) | (dq >= hi - 1e-12)
+        body = self._critical_point(robot, closest) if closest is not None else None
+        return Command(dq, saturated, 1.0, body, 0.0, 0.0, 0.0, 0.0)
+
+    def _safety_rows(
+        self,
+        robot: RobotModel,
+        q: np.ndarray,
+        dq_prev: np.ndarray,
+        obstacles: Sequence[Obstacle],
+        rows: np.ndarray,
+        a_rows: list,
+        b_rows: list,
+        weights: list,
+    ) -> tuple[Pairs, int] | None:
+        """Append the present and predicted rows ``a dq >= b``; the closest present pair."""
+        p = self.predictive
+        d_s, gamma = p.stop_distance, p.barrier_rate
+        reach = min(p.max_reach, d_s + 0.2 + fastest_obstacle(rows) / gamma)
+        now = near_pairs(robot, q, obstacles, rows, reach)
+        closest = None
+        if now.distance.shape[0]:
+            a = np.einsum("pi,pij->pj", now.normal, now.jacobian)
+            approach = np.einsum("pi,pi->p", now.normal, obstacle_point_velocity(rows, now))
+            a_rows.append(a)
+            b_rows.append(approach - gamma * (now.distance - d_s))
+            weights.append(np.full(a.shape[0], p.slack_weight))
+            closest = (now, int(np.argmin(now.distance)))
+        # per (shape, obstacle), the horizon where the predicted distance is smallest:
+        # at the closest approach the normal leaves the obstacle's path sideways
+        speed = np.linalg.norm(rows[:, LINEAR_VELOCITY : LINEAR_VELOCITY + 3], axis=1)
+        last = p.horizons_s[-1]
+        stretch = np.clip(p.travel_m / np.maximum(speed * last, 1e-9), 1.0, 4.0)
+        found: list[tuple[np.ndarray, Pairs]] = []
+        for tau in p.horizons_s:
+            q_tau = np.clip(q + dq_prev * tau, robot.q_lower, robot.q_upper)
+            per_obstacle = tau * stretch
+            moved = extrapolated_rows(rows, per_obstacle)
+            ahead = near_pairs(robot, q_tau, obstacles, moved, d_s + p.near_distance, True)
+            if ahead.distance.shape[0]:
+                found.append((per_obstacle[ahead.obstacle], ahead))
+        if found:
+            taus = np.concatenate([tau for tau, _ in found])
+            distance = np.concatenate([a.distance for _, a in found])
+            normal = np.concatenate([a.normal for _, a in found])
+            jacobian = np.concatenate([a.jacobian for _, a in found])
+            key = np.concatenate([a.shape * rows.shape[0] + a.obstacle for _, a in found])
+            order = np.lexsort((distance, key))
+            _, first_of_key = np.unique(key[order], return_index=True)
+            best = order[first_of_key]
+            tau = taus[best]
+            a = np.einsum("pi,pij->pj", normal[best], jacobian[best])
+            a_rows.append(a)
+            b_rows.append((d_s - distance[best]) / tau + a @ dq_prev)
+            weights.append(p.slack_weight * p.horizons_s[0] / tau)
+        return closest
+
+    def _self_floor_rows(
+        self, robot: RobotModel, q: np.ndarray, a_rows: list, b_rows: list, weights: list
+    ) -> None:
+        """Append the barrier rows of the arm against itself and the floor."""
+        from rwoa.control.avoidance.self_floor import SelfAndFloor
+
+        p = self.predictive
+        if self._self_floor is None or self._self_floor.robot is not robot:
+            self._self_floor = SelfAndFloor(robot)
+        a, distance = self._self_floor.rows(q, p.self_reach)
+        if distance.shape[0]:
+            a_rows.append(a)
+            b_rows.append(-p.barrier_rate * (distance - p.self_distance))
+            weights.append(np.full(distance.shape[0], p.slack_weight))
+
+    def _solved(
+        self,
+        hessian: np.ndarray,
+        gradient: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        a_rows: list,
+        b_rows: list,
+        weights: list,
+        dq_prev: np.ndarray,
+    ) -> np.ndarray:
+        """Minimize ``0.5 dq^T H dq + g^T dq + 0.5 sum w_i s_i^2`` over ``lo <= dq <= hi``,
+        ``s >= 0``, ``a_i dq + s_i >= b_i``; braking toward zero if daqp fails."""
+        n = hessian.shape[0]
+        if a_rows:
+            a = np.concatenate(a_rows)
+            b = np.concatenate(b_rows)
+            w = np.concatenate(weights)
+            # rows met by every command in the box are dropped
+            most = np.einsum("ij,ij->i", a, np.where(a > 0, hi, lo))  # the largest a dq in the box
+            least = np.einsum("ij,ij->i", a, np.where(a > 0, lo, hi))  # the smallest
+            keep = np.flatnonzero(least < b)
+            if keep.shape[0] > self.predictive.max_rows:
+                demand = b[keep] - a[keep] @ dq_prev
+                keep = keep[np.argsort(-demand)[: self.predictive.max_rows]]
+            a, b, w = a[keep], b[keep], w[keep]
+        else:
+            a, b, w = np.zeros((0, n)), np.zeros(0), np.zeros(0)
+        m = b.shape[0]
+        if m == 0:
+            h, f = hessian, gradient
+            constraints = np.zeros((0, n))
+            upper, lower = hi.copy(), lo.copy()
+        else:
+            h = np.zeros((n + m, n + m))
+            h[:n, :n] = hessian
+            h[range(n, n + m), range(n, n + m)] = w
+            f = np.concatenate((gradient, np.zeros(m)))
+            constraints = np.hstack((a, np.eye(m)))
+            upper = np.concatenate((hi, np.full(m, _INFINITY), np.full(m, _INFINITY)))
+            lower = np.concatenate((lo, np.zeros(m), b))
+        x, _, exitflag, _ = self._solve(
+            np.ascontiguousarray(h), f, np.ascontiguousarray(constraints), upper, lower
+        )
+        if exitflag < 1 or not np.all(np.isfinite(x[:n])):
+            self.failed_solves += 1
+            return np.clip(np.zeros(n), lo, hi)
+        if m and np.max(x[n:]) > 1e-6:
+            self.slack_steps += 1
+        return np.clip(np.asarray(x[:n], dtype=float), lo, hi)
+
+    @staticmethod
+    def _critical_point(robot: RobotModel, closest: tuple[Pairs, int]) -> CriticalPoint:
+        from rwoa.robot.model import CriticalPoint
+
+        pairs, i = closest
+        shape = int(pairs.shape[i])
+        compiled = robot._compiled
+        if compiled is not None:
+            link, name = compiled._names[shape]
+        else:
+            name = robot.collision_shapes[shape]
+            link = name
+        return CriticalPoint(
+            float(pairs.distance[i]),
+            pairs.robot_point[i].copy(),
+            pairs.obstacle_point[i].copy(),
+            pairs.normal[i].copy(),
+            link,
+            name,
+            int(pairs.obstacle[i]),
+            pairs.jacobian[i].copy(),
+        )

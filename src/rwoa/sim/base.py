@@ -55,9 +55,10 @@ class SimOptions:
         robot_clearance_period_s: Period [s] of the floor and self-collision measurement:
             every ``max(1, round(period / physics_dt))`` physics samples, starting with
             sample 0, the last value held in between (0: every sample). The default, the
-            paper's 10 ms control period, costs ~7% of a suite episode instead of ~35%
-            at every 500 Hz sample; a floor or self contact shorter than it can be missed
-            (the arm moves ~1-3 cm in 10 ms).
+            paper's 10 ms control period, costs little: 6 quick suite episodes (none and
+            rwoa, kinematic) took 3.2-3.4 s of CPU with it and 3.2-3.6 s without it,
+            4.2-5.0 s measuring every 500 Hz sample. A floor or self contact shorter than
+            it can be missed (the arm moves ~1-3 cm in 10 ms).
     """
 
     physics_rate_hz: float = 1000.0

@@ -134,3 +134,24 @@ def test_save_and_load_round_trip(tmp_path: Path):
         DiffeomorphicDS.load(tmp_path / "other.npz")
     with pytest.raises(InvalidInput):
         DiffeomorphicDS.load(tmp_path / "missing.npz")
+
+
+def test_speed_cap_scales_the_field_without_turning_it():
+    model = random_model(3, layers=10, seed=7)
+    points = np.random.default_rng(8).normal(size=(100, 3)) * 2
+    free = model(points)
+    cap = float(np.median(np.linalg.norm(free, axis=1)))
+    capped = DiffeomorphicDS(
+        attractor=model.attractor,
+        centers=model.centers,
+        displacements=model.displacements,
+        widths=model.widths,
+        knots=model.knots,
+        speeds=model.speeds,
+        smoothing=model.smoothing,
+        max_speed=cap,
+    )(points)
+    speeds = np.linalg.norm(capped, axis=1)
+    assert np.all(speeds <= cap * (1 + 1e-12)) and np.sum(speeds < cap * 0.999) >= 40
+    unit = free / np.linalg.norm(free, axis=1, keepdims=True)
+    np.testing.assert_allclose(capped, unit * speeds[:, None], rtol=1e-10, atol=1e-12)

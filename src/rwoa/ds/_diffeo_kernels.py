@@ -26,6 +26,11 @@ import numpy as np
 from rwoa._numba import inlined as _inlined
 from rwoa._numba import jit as _jit
 
+NEGLIGIBLE_EXPONENT = 40.0
+"""A layer whose ``rho^2 |z - c|^2`` exceeds this is skipped: its move and gradient are
+below ``exp(-40) = 4e-18`` of its displacement, under the rounding of the coordinates
+(bench_ds.py, 3-D GShape, 1000 narrow layers: 71 -> 43 us a call, on a loaded machine)."""
+
 
 @_inlined
 def _forward(
@@ -42,7 +47,12 @@ def _forward(
         for j in range(d):
             delta = y[j] - centers[i, j]
             squared += delta * delta
-        kernel = math.exp(-rho2[i] * squared)
+        exponent = rho2[i] * squared
+        if exponent > NEGLIGIBLE_EXPONENT:
+            for j in range(d):
+                gradients[i, j] = 0.0
+            continue
+        kernel = math.exp(-exponent)
         factor = -2.0 * rho2[i] * kernel
         for j in range(d):
             gradients[i, j] = factor * (y[j] - centers[i, j])
@@ -73,11 +83,16 @@ def velocities(
     speeds: np.ndarray,
     smoothing: float,
     max_speed: float,
-) -> np.ndarray:  # pragma: no cover - compiled
-    """``f(x)`` (N, d) at points ``x`` (N, d) (module doc)."""
+    out: np.ndarray,
+) -> bool:  # pragma: no cover - compiled
+    """``out`` (N, d) <- ``f(x)`` at points ``x`` (N, d) (module doc); False (and ``out``
+    not filled) if some coordinate of ``x`` is not finite."""
     count, d = x.shape
+    for n in range(count):
+        for j in range(d):
+            if not math.isfinite(x[n, j]):
+                return False
     layers = centers.shape[0]
-    out = np.empty_like(x)
     gradients = np.empty(centers.shape)
     y = np.empty(d)
     for n in range(count):
@@ -108,4 +123,4 @@ def velocities(
         cap = max_speed / speed if speed > max_speed else 1.0
         for j in range(d):
             out[n, j] = cap * y[j]
-    return out
+    return True

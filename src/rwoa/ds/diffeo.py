@@ -143,7 +143,7 @@ class DiffeomorphicDS:
 
     def transform(self, x: np.ndarray) -> np.ndarray:
         """``phi(x)`` (..., d) [m] of positions ``x`` (..., d) [m]."""
-        x = self._positions(x)
+        x = points("x", x, self.attractor.size)
         flat = np.ascontiguousarray(x.reshape(-1, x.shape[-1]))
         images = _diffeo_kernels.transform(flat, self.centers, self.displacements, self._rho2)
         return images.reshape(x.shape)
@@ -153,10 +153,17 @@ class DiffeomorphicDS:
         return 0.5 * np.sum((self.transform(x) - self._target_image) ** 2, axis=-1)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        """Velocity ``x_dot`` (..., d) [m/s] at positions ``x`` (..., d) [m]."""
-        x = self._positions(x)
+        """Velocity ``x_dot`` (..., d) [m/s] at positions ``x`` (..., d) [m].
+
+        The finiteness check runs in the kernel (``np.isfinite`` on the input was a
+        fifth of a single-point call).
+        """
+        x = np.asarray(x, dtype=float)
+        if x.shape[-1:] != self.attractor.shape:
+            raise InvalidInput("x", x, f"points of shape (..., {self.attractor.size})")
         flat = np.ascontiguousarray(x.reshape(-1, x.shape[-1]))
-        out = _diffeo_kernels.velocities(
+        out = np.empty_like(flat)
+        finite = _diffeo_kernels.velocities(
             flat,
             self.centers,
             self.displacements,
@@ -166,11 +173,11 @@ class DiffeomorphicDS:
             self.speeds,
             self.smoothing,
             self.max_speed,
+            out,
         )
+        if not finite:
+            raise InvalidInput("x", x, "finite values (no NaN or inf)")
         return out.reshape(x.shape)
-
-    def _positions(self, x: np.ndarray) -> np.ndarray:
-        return points("x", x, self.attractor.size)
 
     def save(self, path: str | Path) -> Path:
         """Write the model to ``path`` (``.npz``, no pickles); returns the path written."""

@@ -282,7 +282,7 @@ class Tracker:
             else p.position_sigma_m**2 * np.eye(3)
         )
         velocity = observation.linear_velocity
-        if track.position is None:
+        if track.position is None or track.t is None:
             rate = np.zeros(3) if velocity is None else velocity
             sigma = p.initial_velocity_sigma_mps if velocity is None else p.velocity_sigma_mps
             track.position = kf.initial(observation.center, covariance, rate, sigma)
@@ -305,7 +305,7 @@ class Tracker:
         noise = p.orientation_sigma_rad**2 * np.eye(3)
         measured = observation.rotation
         spin = observation.angular_velocity
-        if track.rotation is None or track.spin is None:
+        if track.rotation is None or track.spin is None or track.rotation_t is None:
             rate = np.zeros(3) if spin is None else spin
             sigma = (
                 p.initial_angular_velocity_sigma_radps

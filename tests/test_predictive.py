@@ -8,7 +8,7 @@ import pytest
 
 import rwoa
 from rwoa.control import make_controller
-from rwoa.control.avoidance.prediction import extrapolated_rows
+from rwoa.control.avoidance._predictive_kernels import stacked_rows
 from rwoa.control.avoidance.predictive import (
     ACCELERATION_LIMITS,
     Predictive,
@@ -38,15 +38,23 @@ def test_joint_bounds_keep_velocity_acceleration_and_braking(panda):
         dq_prev = rng.uniform(-panda.dq_max, panda.dq_max)
         lo, hi = joint_bounds(q, dq_prev, panda.q_lower, panda.q_upper, panda.dq_max, ddq, 0.02, dt)
         assert np.all(lo <= hi + 1e-12)
-        assert np.all(np.abs(lo) <= panda.dq_max + 1e-12) and np.all(np.abs(hi) <= panda.dq_max + 1e-12)
-        # within the acceleration box wherever that box meets the position bounds
-        inside = (hi >= dq_prev - ddq * dt - 1e-12) & (lo <= dq_prev + ddq * dt + 1e-12)
-        assert np.all(hi[inside] <= dq_prev[inside] + ddq[inside] * dt + 1e-9)
-        assert np.all(lo[inside] >= dq_prev[inside] - ddq[inside] * dt - 1e-9)
-        # braking: from the bound, the joint can stop before its buffered limit
-        room = panda.q_upper - 0.02 - q
-        toward = np.maximum(hi, 0.0)[(room > 0) & inside]
-        assert np.all(toward**2 <= 2 * ddq[(room > 0) & inside] * room[(room > 0) & inside] + 1e-9)
+        assert np.all(np.abs(lo) <= panda.dq_max + 1e-12) and np.all(
+            np.abs(hi) <= panda.dq_max + 1e-12
+        )
+        step = ddq * dt
+        room_up = np.maximum(panda.q_upper - 0.02 - q, 0.0)
+        room_down = np.maximum(q - panda.q_lower - 0.02, 0.0)
+        position_hi = np.minimum(np.minimum(panda.dq_max, np.sqrt(2 * ddq * room_up)), room_up / dt)
+        position_lo = -np.minimum(
+            np.minimum(panda.dq_max, np.sqrt(2 * ddq * room_down)), room_down / dt
+        )
+        braking = (position_hi < dq_prev - step) | (position_lo > dq_prev + step)
+        # a joint that cannot brake in time brakes at the acceleration limit
+        assert np.all(np.abs(np.abs(hi - dq_prev)[braking] - step[braking]) < 1e-9)
+        ok = ~braking  # elsewhere: inside the acceleration box and the braking bound
+        assert np.all(hi[ok] <= np.minimum(dq_prev + step, position_hi)[ok] + 1e-9)
+        assert np.all(lo[ok] >= np.maximum(dq_prev - step, position_lo)[ok] - 1e-9)
+        assert np.all(np.maximum(hi, 0.0)[ok] ** 2 <= 2 * ddq[ok] * room_up[ok] + 1e-9)
 
 
 def test_acceleration_limits_are_the_datasheet_values_and_checked(panda):
@@ -67,7 +75,9 @@ def test_extrapolated_rows_move_and_turn_at_constant_velocity():
         center=[0.5, 0.0, 0.4], axes=[0.1, 0.05, 0.2],
         linear_velocity=[0.0, -1.0, 0.5], angular_velocity=[0.0, 0.0, np.pi],
     )  # fmt: skip
-    moved = extrapolated_rows(obstacle_rows([obstacle]), 0.5)
+    moved, taus = stacked_rows(obstacle_rows([obstacle]), np.array([0.25, 0.5]), np.array([2.0]))
+    assert np.allclose(taus, [0.5, 1.0])  # the horizons stretched 2 times
+    moved = moved[:1]
     assert np.allclose(moved[0, 0:3], [0.5, -0.5, 0.65])
     rotation = moved[0, 3:12].reshape(3, 3)  # a quarter turn about z
     quarter = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
@@ -106,7 +116,7 @@ def test_prediction_acts_before_the_obstacle_is_near(panda):
     for name in ("predictive", "neo", "rwoa"):
         controller = _controller(panda, name)
         q = Q_READY.copy()
-        for k in range(5):  # 50 ms
+        for _ in range(5):  # 50 ms
             q = q + controller.step(q, 0.0, [ball], 0.01) * 0.01
         moved[name] = float(np.abs(q - Q_READY).max())
     assert moved["predictive"] > 5e-3
@@ -132,11 +142,13 @@ def test_self_and_floor_rows(panda):
     for i, j in capsules.pairs.tolist():  # never the same or adjacent joints
         a, b = int(capsules.joints[i]), int(capsules.joints[j])
         assert a != b and parents[a] != b and parents[b] != a
-    _, distance = capsules.rows(Q_READY, 0.05)
+    _, distance, smallest = capsules.rows(Q_READY, 0.05)
+    assert smallest > 0.05
     assert distance.shape == (0,)  # the ready pose is clear of itself and the floor
     folded = Q_READY.copy()
     folded[1], folded[3] = 1.6, -0.3  # shoulder forward and down: the arm at the floor
-    a, distance = capsules.rows(folded, 0.05)
+    a, distance, smallest = capsules.rows(folded, 0.05)
+    assert smallest == distance.min()
     assert distance.shape[0] > 0 and distance.min() < 0.05
     assert a.shape == (distance.shape[0], 7) and np.all(np.isfinite(a))
 

@@ -1,5 +1,6 @@
-"""Where the obstacles will be: constant-velocity extrapolation of obstacle rows, and
-every near (shape, obstacle) pair as arrays, for :mod:`rwoa.control.avoidance.predictive`.
+"""Every near (shape, obstacle) pair as arrays, for the obstacles as they are or as
+extrapolated (:func:`rwoa.control.avoidance._predictive_kernels.stacked_rows`), for
+:mod:`rwoa.control.avoidance.predictive`.
 
 The pairs come from the compiled pair kernel (:func:`rwoa.robot._compiled.evaluate_pairs`)
 as one array, without building a ``CriticalPoint`` per pair: at N = 10 and 1 m of reach
@@ -42,45 +43,50 @@ def _no_pairs(n: int) -> Pairs:
 class _Moved:
     """An obstacle's shape at an extrapolated pose: what the compiled evaluation reads
     from an obstacle besides its row (its shape; and its pose, only for the exact
-    fallback of a deep contact)."""
+    fallback of a deep contact), the pose read from row ``index`` of ``stack.rows``."""
 
-    __slots__ = ("_row", "axes", "powers", "shape_key")
+    __slots__ = ("axes", "index", "powers", "shape_key", "stack")
 
-    def __init__(self, obstacle: Obstacle, row: np.ndarray):
+    def __init__(self, obstacle: Obstacle, stack: MovedStack, index: int):
         self.shape_key = obstacle.shape_key
         self.axes = obstacle.axes
         self.powers = obstacle.powers
-        self._row = row
+        self.stack = stack
+        self.index = index
 
     @property
     def center(self) -> np.ndarray:
         """(3,) [m]."""
-        return np.ascontiguousarray(self._row[CENTER : CENTER + 3])
+        return np.ascontiguousarray(self.stack.rows[self.index, CENTER : CENTER + 3])
 
     @property
     def rotation(self) -> np.ndarray:
         """(3, 3) world <- obstacle."""
-        return np.ascontiguousarray(self._row[ROTATION : ROTATION + 9].reshape(3, 3))
+        row = self.stack.rows[self.index]
+        return np.ascontiguousarray(row[ROTATION : ROTATION + 9].reshape(3, 3))
 
 
-def extrapolated_rows(rows: np.ndarray, tau: float | np.ndarray) -> np.ndarray:
-    """``rows`` (N, ROW_SIZE) moved ``tau`` [s] (a number, or one per obstacle (N,))
-    ahead at constant linear and angular velocity: ``c + v tau`` and
-    ``exp([w tau]x) R`` (Rodrigues)."""
-    moved = rows.copy()
-    tau = np.broadcast_to(np.asarray(tau, dtype=float), (rows.shape[0],))[:, None]
-    moved[:, CENTER : CENTER + 3] += tau * rows[:, LINEAR_VELOCITY : LINEAR_VELOCITY + 3]
-    omega = rows[:, ANGULAR_VELOCITY : ANGULAR_VELOCITY + 3] * tau
-    angle = np.sqrt(np.einsum("ij,ij->i", omega, omega))
-    for k in np.flatnonzero(angle > 1e-12):
-        axis = omega[k] / angle[k]
-        skew = np.array(
-            [[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]]
-        )
-        turn = np.eye(3) + np.sin(angle[k]) * skew + (1.0 - np.cos(angle[k])) * (skew @ skew)
-        rotation = rows[k, ROTATION : ROTATION + 9].reshape(3, 3)
-        moved[k, ROTATION : ROTATION + 9] = (turn @ rotation).ravel()
-    return moved
+class MovedStack:
+    """Extrapolated obstacles: ``copies`` copies of the obstacles, their rows stacked
+    copy-major. The shapes are made once per set of obstacle shapes (snapshots are new
+    objects every step; their shapes rarely change)."""
+
+    def __init__(self) -> None:
+        self.rows = np.zeros((0, 0))
+        self._shapes: dict[tuple, list[_Moved]] = {}
+
+    def shapes(self, obstacles: Sequence[Obstacle], copies: int, rows: np.ndarray) -> list:
+        """The ``copies * N`` moved shapes of ``obstacles``, their poses from ``rows``."""
+        self.rows = rows
+        key = (copies, *[o.shape_key for o in obstacles])
+        shapes = self._shapes.get(key)
+        if shapes is None:
+            if len(self._shapes) > 64:
+                self._shapes.clear()
+            stacked = list(obstacles) * copies
+            shapes = [_Moved(o, self, i) for i, o in enumerate(stacked)]
+            self._shapes[key] = shapes
+        return shapes
 
 
 def near_pairs(
@@ -89,12 +95,12 @@ def near_pairs(
     obstacles: Sequence[Obstacle],
     rows: np.ndarray,
     influence: float,
-    moved: bool = False,
+    moved: MovedStack | None = None,
 ) -> Pairs:
     """Every (shape, obstacle) pair within ``influence`` [m] at joints ``q`` (n,), for
-    the obstacles of ``rows`` (N, ROW_SIZE), in the order of ``obstacles`` (their
-    shapes). ``moved``: the rows are extrapolated (:func:`extrapolated_rows`), so the
-    obstacles' poses are read from them."""
+    the obstacles of ``rows`` (M, ROW_SIZE): ``obstacles`` (M) themselves, or, with
+    ``moved``, ``M / N`` extrapolated copies of the N ``obstacles`` stacked copy-major
+    (``stacked_rows``), their poses read from ``rows``."""
     n = robot.dof
     if rows.shape[0] == 0:
         return _no_pairs(n)
@@ -104,7 +110,7 @@ def near_pairs(
     from rwoa.robot import _compiled
     from rwoa.robot import _kernel_layout as L
 
-    shapes = [_Moved(o, row) for o, row in zip(obstacles, rows, strict=True)] if moved else obstacles
+    shapes = moved.shapes(obstacles, rows.shape[0] // len(obstacles), rows) if moved else obstacles
     out, near = compiled._answered(_compiled.evaluate_pairs, q, shapes, influence, rows)
     if out.item(L.OUT_STATUS, 0) != L.FOUND or near.shape[0] == 0:
         return _no_pairs(n)
@@ -126,10 +132,11 @@ def _pairs_from_states(
     obstacles: Sequence[Obstacle],
     rows: np.ndarray,
     influence: float,
-    moved: bool,
+    moved: MovedStack | None,
 ) -> Pairs:
     """:func:`near_pairs` through ``robot.evaluate`` (robots without compiled kernels)."""
     if moved:
+        copies = rows.shape[0] // len(obstacles)
         obstacles = [
             o.with_pose(
                 row[CENTER : CENTER + 3],
@@ -137,7 +144,7 @@ def _pairs_from_states(
                 row[LINEAR_VELOCITY : LINEAR_VELOCITY + 3],
                 row[ANGULAR_VELOCITY : ANGULAR_VELOCITY + 3],
             )
-            for o, row in zip(obstacles, rows, strict=True)
+            for o, row in zip(list(obstacles) * copies, rows, strict=True)
         ]
     state = robot.evaluate(q, obstacles, influence, pairs=True)
     found = state.pairs or ()
@@ -153,14 +160,6 @@ def _pairs_from_states(
         np.array([p.obstacle_index for p in found], dtype=np.int64),
         np.array([p.jacobian for p in found]),
     )
-
-
-def obstacle_point_velocity(rows: np.ndarray, pairs: Pairs) -> np.ndarray:
-    """(P, 3) [m/s]: the velocity of each pair's obstacle point, ``v + w x (p - c)``."""
-    k = pairs.obstacle
-    linear = rows[k, LINEAR_VELOCITY : LINEAR_VELOCITY + 3]
-    angular = rows[k, ANGULAR_VELOCITY : ANGULAR_VELOCITY + 3]
-    return linear + np.cross(angular, pairs.obstacle_point - rows[k, CENTER : CENTER + 3])
 
 
 def fastest_obstacle(rows: np.ndarray) -> float:

@@ -16,14 +16,21 @@ Per step, at joints ``q`` with the last command ``dq_prev``:
   ``n^T (J_p dq - v_obs) >= -gamma (d - d_s)`` (a first-order control barrier function;
   NEO's velocity damper has this form with ``gamma = xi / (d_i - d_s)``). Its reach
   grows with the fastest obstacle (``d_s + 0.2 m + v_max / gamma``).
-* **Safety, predicted.** For each horizon ``tau`` (``horizons_s``), the obstacles are
-  moved ``tau`` ahead at constant velocity (:mod:`~rwoa.control.avoidance.prediction`)
-  and the arm to ``q + dq_prev tau``; every pair within ``d_s + near_distance`` there
-  gives ``d_tau + tau n^T J_p (dq - dq_prev) >= d_s``: the command, held for ``tau``,
-  must keep the pair apart. This acts on the time to collision: a pair predicted to
-  meet in ``tau`` asks for an escape speed ``(d_s - d_tau) / tau`` now, small when the
-  meeting is far ahead, and in the direction that leaves the obstacle's *future*
-  position (sideways out of its path, where the present normal would say backwards).
+* **Safety, predicted.** For each horizon ``tau`` (``horizons_s``; a slow obstacle's
+  are stretched up to 4 times so that it travels ``travel_m`` by the last one), the
+  obstacles are moved ``tau`` ahead at constant linear and angular velocity and the arm
+  to ``q + dq_prev tau`` (it moves on at its last command); every pair within
+  ``d_s + near_distance`` there gives ``d_tau + tau n^T J_p (dq - dq_prev) >= d_s``:
+  the command, held for ``tau``, must keep the pair apart. This acts on the time to
+  collision: a pair predicted to meet in ``tau`` asks for an escape speed
+  ``(d_s - d_tau) / tau`` now, small when the meeting is far ahead, and in the
+  direction that leaves the obstacle's *future* position (sideways out of its path,
+  where the present normal would say backwards). (``predict_arm=False``: the arm held
+  at ``q``, all horizons in one evaluation, one row per pair at the horizon of its
+  smallest predicted distance; faster, measured less safe.)
+* **Self and floor.** A barrier ``d_dot >= -gamma (d - self_distance)`` for every pair
+  of the arm's capsules within ``self_reach`` (:mod:`~rwoa.control.avoidance.self_floor`)
+  and for the floor z = 0.
 * **Limits.** Joint positions (with the braking distance ``dq^2 / (2 a_max)``),
   velocities, and accelerations ``|dq - dq_prev| <= a_max dt`` as bounds.
 
@@ -42,14 +49,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from rwoa.control.avoidance.prediction import (
-    Pairs,
-    extrapolated_rows,
-    fastest_obstacle,
-    near_pairs,
-    obstacle_point_velocity,
-)
 from rwoa._layout import LINEAR_VELOCITY
+from rwoa.control.avoidance import _predictive_kernels as kernels
+from rwoa.control.avoidance._predictive_kernels import joint_bounds
+from rwoa.control.avoidance.prediction import MovedStack, Pairs, fastest_obstacle, near_pairs
 from rwoa.control.params import ControllerParams
 from rwoa.control.strategy import Command, DistanceNeeds
 from rwoa.errors import InvalidInput
@@ -61,11 +64,13 @@ if TYPE_CHECKING:
 ACCELERATION_LIMITS = {"panda": (15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0)}
 """Joint acceleration limits [rad/s^2] by robot name: the Panda's from Franka's
 datasheet (Franka Control Interface, "Limits for Panda"). URDFs carry none."""
+SELF_SPEED_BOUND = 4.0
+"""[m/s]: a bound on the speed of any point of the arm (the Panda's joint velocity
+limits give at most ~3.5 m/s at the fingertips); used to skip the self and floor check
+in steps where no pair can have come within reach."""
 DEFAULT_ACCELERATION = 10.0
 """[rad/s^2] for every joint of a robot not in :data:`ACCELERATION_LIMITS` (override
 with ``PredictiveParams.acceleration_limits``)."""
-
-_INFINITY = 1e30  # daqp's "no bound"
 
 
 @dataclass(frozen=True)
@@ -87,6 +92,11 @@ class PredictiveParams:
     """[m]: the distance the arm keeps from itself and from the floor (z = 0)."""
     self_reach: float = 0.12
     """[m]: self and floor pairs closer than this give a barrier row."""
+    predict_arm: bool = True
+    """Evaluate each horizon with the arm moved on at its last command,
+    ``q + dq_prev tau`` (one evaluation per horizon; each gives its own rows); False:
+    the arm held at ``q`` and every horizon in one evaluation, one row per pair at its
+    closest approach."""
     near_distance: float = 0.08
     """[m]: a predicted pair gives a row when closer than ``d_s`` plus this."""
     orientation_weight: float = 0.3
@@ -150,36 +160,6 @@ def acceleration_limits(robot: RobotModel, params: PredictiveParams) -> np.ndarr
     return np.full(robot.dof, DEFAULT_ACCELERATION)
 
 
-def joint_bounds(
-    q: np.ndarray,
-    dq_prev: np.ndarray,
-    q_lower: np.ndarray,
-    q_upper: np.ndarray,
-    dq_max: np.ndarray,
-    ddq_max: np.ndarray,
-    buffer: float,
-    dt: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Joint-velocity bounds (lo, hi) (n,) [rad/s] for one period ``dt``: velocity limits,
-    acceleration limits around ``dq_prev``, and position limits (less ``buffer``) with
-    the braking distance: ``|dq| <= sqrt(2 a_max (room))`` and ``dq dt <= room``. Where
-    the acceleration bound cannot meet the position bound (a joint already braking
-    harder than it can), the bound is the acceleration-feasible value nearest to it."""
-    room_up = np.maximum(q_upper - buffer - q, 0.0)
-    room_down = np.maximum(q - q_lower - buffer, 0.0)
-    hi = np.minimum(np.minimum(dq_max, np.sqrt(2.0 * ddq_max * room_up)), room_up / dt)
-    lo = -np.minimum(np.minimum(dq_max, np.sqrt(2.0 * ddq_max * room_down)), room_down / dt)
-    step = ddq_max * dt
-    hi = np.minimum(hi, dq_prev + step)
-    lo = np.maximum(lo, dq_prev - step)
-    crossed = lo > hi
-    if crossed.any():  # brake as hard as the acceleration limit allows
-        middle = np.clip(np.where(hi < dq_prev - step, dq_prev - step, dq_prev + step), lo, hi)
-        lo = np.where(crossed, np.minimum(lo, middle), lo)
-        hi = np.where(crossed, lo, hi)
-    return lo, hi
-
-
 class Predictive:
     """The ``predictive`` avoidance strategy (see the module notes)."""
 
@@ -194,6 +174,7 @@ class Predictive:
         """Steps whose QP daqp did not solve (the command then brakes)."""
         self.slack_steps = 0
         """Steps whose command could not meet every safety row (a slack was used)."""
+        self._self_floor = None  # SelfAndFloor of the robot, built at the first step
         self.reset()
 
     def reset(self) -> None:
@@ -201,7 +182,9 @@ class Predictive:
         self._dq_prev: np.ndarray | None = None
         self._home: np.ndarray | None = None
         self._ddq_max: np.ndarray | None = None
-        self._self_floor = None  # SelfAndFloor of the robot, built at the first step
+        self._self_clear_steps = 0  # steps in which no self or floor pair can be near
+        self._moved = MovedStack()  # the extrapolated obstacles' shapes
+        self._horizons = np.array(self.predictive.horizons_s)
 
     def distances(self, params: ControllerParams) -> DistanceNeeds:
         """None from the controller's evaluation: the strategy queries its own pairs."""
@@ -238,15 +221,11 @@ class Predictive:
         weights: list[np.ndarray] = []
         if rows.shape[0]:
             closest = self._safety_rows(robot, q, dq_prev, obstacles, rows, a_rows, b_rows, weights)
-        self._self_floor_rows(robot, q, a_rows, b_rows, weights)
-        jacobian = state.ee_jacobian
-        w = np.array([1.0, 1.0, 1.0, p.orientation_weight, p.orientation_weight, p.orientation_weight]) ** 2
-        regular = p.posture_weight + p.smoothing_weight
-        hessian = (jacobian.T * w) @ jacobian + regular * np.eye(n)
-        # the posture velocity in the null space of J: it does not bias the task
-        posture = p.posture_gain * (home - q)
-        posture -= np.linalg.lstsq(jacobian, jacobian @ posture, rcond=1e-6)[0]
-        gradient = -((jacobian.T * w) @ x_dot + p.posture_weight * posture + p.smoothing_weight * dq_prev)
+        self._self_floor_rows(robot, q, dt, a_rows, b_rows, weights)
+        hessian, gradient = kernels.objective(
+            state.ee_jacobian, x_dot, p.orientation_weight, p.posture_gain * (home - q),
+            p.posture_weight, dq_prev, p.smoothing_weight,
+        )  # fmt: skip
         dq = self._solved(hessian, gradient, lo, hi, a_rows, b_rows, weights, dq_prev)
         self._dq_prev = dq
         saturated = (dq <= lo + 1e-12) | (dq >= hi - 1e-12)
@@ -271,51 +250,68 @@ class Predictive:
         now = near_pairs(robot, q, obstacles, rows, reach)
         closest = None
         if now.distance.shape[0]:
-            a = np.einsum("pi,pij->pj", now.normal, now.jacobian)
-            approach = np.einsum("pi,pi->p", now.normal, obstacle_point_velocity(rows, now))
+            a, b = kernels.present_rows(
+                rows, now.distance, now.normal, now.obstacle_point, now.obstacle,
+                now.jacobian, d_s, gamma,
+            )  # fmt: skip
             a_rows.append(a)
-            b_rows.append(approach - gamma * (now.distance - d_s))
+            b_rows.append(b)
             weights.append(np.full(a.shape[0], p.slack_weight))
             closest = (now, int(np.argmin(now.distance)))
-        # per (shape, obstacle), the horizon where the predicted distance is smallest:
-        # at the closest approach the normal leaves the obstacle's path sideways
-        speed = np.linalg.norm(rows[:, LINEAR_VELOCITY : LINEAR_VELOCITY + 3], axis=1)
-        last = p.horizons_s[-1]
-        stretch = np.clip(p.travel_m / np.maximum(speed * last, 1e-9), 1.0, 4.0)
-        found: list[tuple[np.ndarray, Pairs]] = []
-        for tau in p.horizons_s:
-            q_tau = np.clip(q + dq_prev * tau, robot.q_lower, robot.q_upper)
-            per_obstacle = tau * stretch
-            moved = extrapolated_rows(rows, per_obstacle)
-            ahead = near_pairs(robot, q_tau, obstacles, moved, d_s + p.near_distance, True)
-            if ahead.distance.shape[0]:
-                found.append((per_obstacle[ahead.obstacle], ahead))
-        if found:
-            taus = np.concatenate([tau for tau, _ in found])
-            distance = np.concatenate([a.distance for _, a in found])
-            normal = np.concatenate([a.normal for _, a in found])
-            jacobian = np.concatenate([a.jacobian for _, a in found])
-            key = np.concatenate([a.shape * rows.shape[0] + a.obstacle for _, a in found])
-            order = np.lexsort((distance, key))
-            _, first_of_key = np.unique(key[order], return_index=True)
-            best = order[first_of_key]
-            tau = taus[best]
-            a = np.einsum("pi,pij->pj", normal[best], jacobian[best])
+        # a slow obstacle's horizons are stretched so that it is seen to its closest
+        # approach
+        count = rows.shape[0]
+        velocity = rows[:, LINEAR_VELOCITY : LINEAR_VELOCITY + 3]
+        speed = np.sqrt(np.einsum("ij,ij->i", velocity, velocity))
+        stretch = np.clip(p.travel_m / np.maximum(speed * p.horizons_s[-1], 1e-9), 1.0, 4.0)
+        if p.predict_arm:  # one evaluation per horizon, the arm at q + dq_prev tau
+            for h in range(self._horizons.shape[0]):
+                moved, taus = kernels.stacked_rows(rows, self._horizons[h : h + 1], stretch)
+                q_tau = np.clip(q + dq_prev * self._horizons[h], robot.q_lower, robot.q_upper)
+                ahead = near_pairs(
+                    robot, q_tau, obstacles, moved, d_s + p.near_distance, self._moved
+                )
+                if ahead.distance.shape[0]:
+                    a, b, tau = kernels.predicted_rows(
+                        ahead.distance, ahead.normal, ahead.shape, ahead.obstacle,
+                        ahead.jacobian, taus, count, len(robot.collision_shapes), d_s,
+                    )  # fmt: skip
+                    a_rows.append(a)
+                    b_rows.append(b + a @ dq_prev)
+                    weights.append(p.slack_weight * p.horizons_s[0] / tau)
+            return closest
+        # every horizon in one evaluation: the obstacles' rows stacked, horizon-major
+        stacked, taus = kernels.stacked_rows(rows, self._horizons, stretch)
+        ahead = near_pairs(robot, q, obstacles, stacked, d_s + p.near_distance, self._moved)
+        if ahead.distance.shape[0]:
+            # per (shape, obstacle), the horizon where the predicted distance is smallest:
+            # at the closest approach the normal leaves the obstacle's path sideways
+            a, b, tau = kernels.predicted_rows(
+                ahead.distance, ahead.normal, ahead.shape, ahead.obstacle, ahead.jacobian,
+                taus, count, len(robot.collision_shapes), d_s,
+            )  # fmt: skip
             a_rows.append(a)
-            b_rows.append((d_s - distance[best]) / tau + a @ dq_prev)
+            b_rows.append(b)
             weights.append(p.slack_weight * p.horizons_s[0] / tau)
         return closest
 
     def _self_floor_rows(
-        self, robot: RobotModel, q: np.ndarray, a_rows: list, b_rows: list, weights: list
-    ) -> None:
+        self, robot: RobotModel, q: np.ndarray, dt: float, a_rows: list, b_rows: list,
+        weights: list,
+    ) -> None:  # fmt: skip
         """Append the barrier rows of the arm against itself and the floor."""
         from rwoa.control.avoidance.self_floor import SelfAndFloor
 
         p = self.predictive
         if self._self_floor is None or self._self_floor.robot is not robot:
             self._self_floor = SelfAndFloor(robot)
-        a, distance = self._self_floor.rows(q, p.self_reach)
+        if self._self_clear_steps > 0:  # no pair can be within reach yet
+            self._self_clear_steps -= 1
+            return
+        a, distance, smallest = self._self_floor.rows(q, p.self_reach)
+        # two points of the arm close at most 2 SELF_SPEED_BOUND [m/s]: skip the steps
+        # in which no pair can come within reach
+        self._self_clear_steps = int((smallest - p.self_reach) / (2 * SELF_SPEED_BOUND * dt))
         if distance.shape[0]:
             a_rows.append(a)
             b_rows.append(-p.barrier_rate * (distance - p.self_distance))
@@ -336,35 +332,13 @@ class Predictive:
         ``s >= 0``, ``a_i dq + s_i >= b_i``; braking toward zero if daqp fails."""
         n = hessian.shape[0]
         if a_rows:
-            a = np.concatenate(a_rows)
-            b = np.concatenate(b_rows)
-            w = np.concatenate(weights)
-            # rows met by every command in the box are dropped
-            most = np.einsum("ij,ij->i", a, np.where(a > 0, hi, lo))  # the largest a dq in the box
-            least = np.einsum("ij,ij->i", a, np.where(a > 0, lo, hi))  # the smallest
-            keep = np.flatnonzero(least < b)
-            if keep.shape[0] > self.predictive.max_rows:
-                demand = b[keep] - a[keep] @ dq_prev
-                keep = keep[np.argsort(-demand)[: self.predictive.max_rows]]
-            a, b, w = a[keep], b[keep], w[keep]
+            a, b, w = np.concatenate(a_rows), np.concatenate(b_rows), np.concatenate(weights)
         else:
             a, b, w = np.zeros((0, n)), np.zeros(0), np.zeros(0)
-        m = b.shape[0]
-        if m == 0:
-            h, f = hessian, gradient
-            constraints = np.zeros((0, n))
-            upper, lower = hi.copy(), lo.copy()
-        else:
-            h = np.zeros((n + m, n + m))
-            h[:n, :n] = hessian
-            h[range(n, n + m), range(n, n + m)] = w
-            f = np.concatenate((gradient, np.zeros(m)))
-            constraints = np.hstack((a, np.eye(m)))
-            upper = np.concatenate((hi, np.full(m, _INFINITY), np.full(m, _INFINITY)))
-            lower = np.concatenate((lo, np.zeros(m), b))
-        x, _, exitflag, _ = self._solve(
-            np.ascontiguousarray(h), f, np.ascontiguousarray(constraints), upper, lower
+        h, f, constraints, upper, lower, m = kernels.qp_matrices(
+            hessian, gradient, lo, hi, a, b, w, dq_prev, self.predictive.max_rows
         )
+        x, _, exitflag, _ = self._solve(h, f, constraints, upper, lower)
         if exitflag < 1 or not np.all(np.isfinite(x[:n])):
             self.failed_solves += 1
             return np.clip(np.zeros(n), lo, hi)

@@ -64,6 +64,61 @@ def segment_closest(
     return s, t
 
 
+@jit
+def _rows(
+    world: np.ndarray, joints: np.ndarray, radii: np.ndarray, pairs: np.ndarray,
+    floor: np.ndarray, jacobian: np.ndarray, support: np.ndarray, reach: float,
+) -> tuple[np.ndarray, np.ndarray, float]:  # pragma: no cover - compiled  # fmt: skip
+    """The rows ``(a, d)`` of :meth:`SelfAndFloor.rows` from the capsule ends in the world
+    (C, 2, 3), the world Jacobian of the joint axes (6, n) (linear part at the world
+    origin first) and which joints move each body (bodies, n); and the smallest
+    distance of all pairs, near or not."""
+    n = jacobian.shape[1]
+    capacity = floor.shape[0] + pairs.shape[0]
+    a = np.zeros((capacity, n))
+    d = np.zeros(capacity)
+    m = 0
+    smallest = np.inf
+    for f in range(floor.shape[0]):
+        c = floor[f]
+        end = 0 if world[c, 0, 2] <= world[c, 1, 2] else 1
+        distance = world[c, end, 2] - radii[c]
+        smallest = min(smallest, distance)
+        if distance < reach:
+            p = world[c, end]
+            for k in range(n):
+                if support[joints[c], k]:  # z of v_o + w x p
+                    a[m, k] = jacobian[2, k] + jacobian[3, k] * p[1] - jacobian[4, k] * p[0]
+            d[m] = distance
+            m += 1
+    for r in range(pairs.shape[0]):
+        i, j = pairs[r, 0], pairs[r, 1]
+        s, t = segment_closest(world[i, 0], world[i, 1], world[j, 0], world[j, 1])
+        c1 = world[i, 0] + s * (world[i, 1] - world[i, 0])
+        c2 = world[j, 0] + t * (world[j, 1] - world[j, 0])
+        gap = c1 - c2
+        length = np.sqrt(gap @ gap)
+        distance = length - radii[i] - radii[j]
+        smallest = min(smallest, distance)
+        if distance >= reach:
+            continue
+        normal = gap / max(length, 1e-12)  # from j to i
+        for k in range(n):
+            value = 0.0
+            for side in range(2):
+                point = c1 if side == 0 else c2
+                body = joints[i] if side == 0 else joints[j]
+                if not support[body, k]:
+                    continue
+                w = jacobian[3:, k]
+                velocity = jacobian[:3, k] + np.cross(w, point)
+                value += (1.0 if side == 0 else -1.0) * (normal @ velocity)
+            a[m, k] = value
+        d[m] = distance
+        m += 1
+    return a[:m], d[:m], smallest
+
+
 class SelfAndFloor:
     """The capsules of ``robot`` and their self and floor pairs (see the module notes)."""
 
@@ -84,6 +139,7 @@ class SelfAndFloor:
         self.joints = np.array(joints, dtype=np.int64)
         self.ends = np.array(ends, dtype=float).reshape(-1, 2, 3)  # in the joint frames
         self.radii = np.array(radii)
+        self._unique, self._which = np.unique(self.joints, return_inverse=True)
         disabled = _disabled(robot)
         parents = list(model.parents)
         world = self._world(robot.q_default if robot.q_default is not None else np.zeros(robot.dof))
@@ -99,7 +155,13 @@ class SelfAndFloor:
                     continue
                 pairs.append((i, j))
         self.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
-        self.floor = np.flatnonzero(self.joints >= 2)
+        self.floor = np.flatnonzero(self.joints >= 2).astype(np.int64)
+        # support[j, k]: joint velocity k moves the body of joint j
+        self._support = np.zeros((model.njoints, robot.dof), dtype=np.bool_)
+        for joint in range(1, model.njoints):
+            for k in model.supports[joint]:
+                if 0 < k and model.idx_vs[k] < robot.dof:
+                    self._support[joint, model.idx_vs[k]] = True
 
     def _world(self, q: np.ndarray) -> np.ndarray:
         """(C, 2, 3) capsule ends in the world at ``q`` (forward kinematics of the robot's
@@ -110,11 +172,15 @@ class SelfAndFloor:
 
     def _placed(self) -> np.ndarray:
         data = self.robot._data
-        world = np.empty_like(self.ends)
-        for c, joint in enumerate(self.joints.tolist()):
+        rotations = np.empty((self._unique.shape[0], 3, 3))
+        translations = np.empty((self._unique.shape[0], 3))
+        for u, joint in enumerate(self._unique.tolist()):
             placement = data.oMi[joint]
-            world[c] = self.ends[c] @ placement.rotation.T + placement.translation
-        return world
+            rotations[u] = placement.rotation
+            translations[u] = placement.translation
+        # ends (C, 2, 3) in their joints' frames -> world
+        rotation = rotations[self._which]
+        return np.einsum("cij,cej->cei", rotation, self.ends) + translations[self._which][:, None]
 
     def _distance(self, world: np.ndarray, i: int, j: int) -> tuple[float, np.ndarray, np.ndarray]:
         (a1, b1), (a2, b2) = world[i], world[j]
@@ -123,35 +189,20 @@ class SelfAndFloor:
         c2 = a2 + t * (b2 - a2)
         return float(np.linalg.norm(c1 - c2)) - self.radii[i] - self.radii[j], c1, c2
 
-    def rows(self, q: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(a (P, n), d (P,))`` for every self and floor pair within ``reach`` [m] at
-        ``q`` (the robot's data then holds the joint Jacobians at ``q``)."""
+    def rows(self, q: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """``(a (P, n), d (P,), smallest)`` for every self and floor pair within ``reach``
+        [m] at ``q`` (the robot's data then holds the joint Jacobians at ``q``), and the
+        smallest distance of any pair [m] (inf without pairs)."""
         robot = self.robot
-        n = robot.dof
         if not self.joints.size:
-            return np.zeros((0, n)), np.zeros(0)
-        pin.computeJointJacobians(robot.pinocchio_model, robot._data, q)
-        world = self._placed()
-        a_rows, distances = [], []
-        for c in self.floor.tolist():
-            low = world[c, int(np.argmin(world[c, :, 2]))]
-            distance = float(low[2]) - self.radii[c]
-            if distance < reach:
-                a_rows.append(robot._point_jacobian(int(self.joints[c]), low)[2])
-                distances.append(distance)
-        for i, j in self.pairs.tolist():
-            distance, c1, c2 = self._distance(world, i, j)
-            if distance >= reach:
-                continue
-            gap = c1 - c2
-            normal = gap / max(float(np.linalg.norm(gap)), 1e-12)  # from j to i
-            j1 = robot._point_jacobian(int(self.joints[i]), c1)
-            j2 = robot._point_jacobian(int(self.joints[j]), c2)
-            a_rows.append(normal @ (j1 - j2))
-            distances.append(distance)
-        if not a_rows:
-            return np.zeros((0, n)), np.zeros(0)
-        return np.array(a_rows), np.array(distances)
+            return np.zeros((0, robot.dof)), np.zeros(0), np.inf
+        data = robot._data
+        pin.computeJointJacobians(robot.pinocchio_model, data, q)
+        jacobian = np.ascontiguousarray(data.J[:, : robot.dof])
+        return _rows(
+            self._placed(), self.joints, self.radii, self.pairs, self.floor, jacobian,
+            self._support, float(reach),
+        )  # fmt: skip
 
 
 def _disabled(robot: RobotModel) -> set[frozenset[str]]:

@@ -1,0 +1,207 @@
+"""Compiled (numba) parts of :mod:`rwoa.control.avoidance.predictive`: the joint bounds,
+the extrapolated obstacle rows, the safety rows from the pair arrays, and the QP's
+matrices. One call each per control step: the numpy versions spent most of the step in
+the per-call overhead of small array operations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rwoa import _layout
+from rwoa._layout import ANGULAR_VELOCITY, CENTER, LINEAR_VELOCITY, ROTATION
+from rwoa._numba import drop_stale_cache, jit
+
+INFINITY = 1e30
+"""daqp's "no bound"."""
+
+
+@jit
+def joint_bounds(
+    q: np.ndarray, dq_prev: np.ndarray, q_lower: np.ndarray, q_upper: np.ndarray,
+    dq_max: np.ndarray, ddq_max: np.ndarray, buffer: float, dt: float,
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled  # fmt: skip
+    """Joint-velocity bounds (lo, hi) (n,) [rad/s] for one period ``dt``: velocity limits,
+    acceleration limits around ``dq_prev``, and position limits (less ``buffer``) with
+    the braking distance: ``|dq| <= sqrt(2 a_max room)`` and ``dq dt <= room``. Where the
+    acceleration bound cannot meet the position bound (a joint already braking harder
+    than it can), both bounds are the acceleration-feasible value nearest to it."""
+    n = q.shape[0]
+    lo = np.empty(n)
+    hi = np.empty(n)
+    for i in range(n):
+        up = max(q_upper[i] - buffer - q[i], 0.0)
+        down = max(q[i] - q_lower[i] - buffer, 0.0)
+        high = min(dq_max[i], np.sqrt(2.0 * ddq_max[i] * up), up / dt)
+        low = -min(dq_max[i], np.sqrt(2.0 * ddq_max[i] * down), down / dt)
+        step = ddq_max[i] * dt
+        high = min(high, dq_prev[i] + step)
+        low = max(low, dq_prev[i] - step)
+        if low > high:  # brake as hard as the acceleration limit allows
+            value = dq_prev[i] - step if high < dq_prev[i] - step else dq_prev[i] + step
+            low = high = value
+        lo[i] = low
+        hi[i] = high
+    return lo, hi
+
+
+@jit
+def stacked_rows(
+    rows: np.ndarray, horizons: np.ndarray, stretch: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """The N obstacle ``rows`` moved ahead at constant linear and angular velocity, once
+    per horizon (horizon-major, (H N, ROW_SIZE)), obstacle k by ``horizons[h] *
+    stretch[k]`` [s]; and those times (H N,)."""
+    count = rows.shape[0]
+    out = np.empty((horizons.shape[0] * count, rows.shape[1]))
+    taus = np.empty(horizons.shape[0] * count)
+    turn = np.empty((3, 3))
+    for h in range(horizons.shape[0]):
+        for k in range(count):
+            r = h * count + k
+            tau = horizons[h] * stretch[k]
+            taus[r] = tau
+            out[r] = rows[k]
+            for i in range(3):
+                out[r, CENTER + i] = rows[k, CENTER + i] + tau * rows[k, LINEAR_VELOCITY + i]
+            wx = rows[k, ANGULAR_VELOCITY] * tau
+            wy = rows[k, ANGULAR_VELOCITY + 1] * tau
+            wz = rows[k, ANGULAR_VELOCITY + 2] * tau
+            angle = np.sqrt(wx * wx + wy * wy + wz * wz)
+            if angle <= 1e-12:
+                continue
+            x, y, z = wx / angle, wy / angle, wz / angle
+            s, c = np.sin(angle), 1.0 - np.cos(angle)  # Rodrigues
+            turn[0, 0] = 1.0 - c * (y * y + z * z)
+            turn[0, 1] = -s * z + c * x * y
+            turn[0, 2] = s * y + c * x * z
+            turn[1, 0] = s * z + c * x * y
+            turn[1, 1] = 1.0 - c * (x * x + z * z)
+            turn[1, 2] = -s * x + c * y * z
+            turn[2, 0] = -s * y + c * x * z
+            turn[2, 1] = s * x + c * y * z
+            turn[2, 2] = 1.0 - c * (x * x + y * y)
+            for i in range(3):
+                for j in range(3):
+                    value = 0.0
+                    for m in range(3):
+                        value += turn[i, m] * rows[k, ROTATION + 3 * m + j]
+                    out[r, ROTATION + 3 * i + j] = value
+    return out, taus
+
+
+@jit
+def present_rows(
+    rows: np.ndarray, distance: np.ndarray, normal: np.ndarray, obstacle_point: np.ndarray,
+    obstacle: np.ndarray, jacobian: np.ndarray, stop: float, rate: float,
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled  # fmt: skip
+    """``a dq >= b`` per present pair: ``n^T (J_p dq - v_obs) >= -rate (d - stop)``, with
+    ``v_obs = v + w x (p - c)`` at the pair's obstacle point."""
+    count, n = distance.shape[0], jacobian.shape[2]
+    a = np.zeros((count, n))
+    b = np.empty(count)
+    for p in range(count):
+        k = obstacle[p]
+        w = rows[k, ANGULAR_VELOCITY : ANGULAR_VELOCITY + 3]
+        velocity = rows[k, LINEAR_VELOCITY : LINEAR_VELOCITY + 3] + np.cross(
+            w, obstacle_point[p] - rows[k, CENTER : CENTER + 3]
+        )
+        b[p] = normal[p] @ velocity - rate * (distance[p] - stop)
+        for j in range(n):
+            a[p, j] = (
+                normal[p, 0] * jacobian[p, 0, j]
+                + normal[p, 1] * jacobian[p, 1, j]
+                + (normal[p, 2] * jacobian[p, 2, j])
+            )
+    return a, b
+
+
+@jit
+def predicted_rows(
+    distance: np.ndarray, normal: np.ndarray, shape: np.ndarray, obstacle: np.ndarray,
+    jacobian: np.ndarray, taus: np.ndarray, count: int, shapes: int, stop: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled  # fmt: skip
+    """``a dq >= b`` per (shape, obstacle) of the stacked predicted pairs, at the
+    horizon of its smallest distance: ``d_tau + tau n^T J_p dq >= stop``; and the tau
+    of each row."""
+    best = np.full(shapes * count, -1)
+    for p in range(distance.shape[0]):
+        key = shape[p] * count + obstacle[p] % count
+        if best[key] < 0 or distance[p] < distance[best[key]]:
+            best[key] = p
+    chosen = np.flatnonzero(best >= 0)
+    m, n = chosen.shape[0], jacobian.shape[2]
+    a = np.zeros((m, n))
+    b = np.empty(m)
+    tau = np.empty(m)
+    for r in range(m):
+        p = best[chosen[r]]
+        tau[r] = taus[obstacle[p]]
+        b[r] = (stop - distance[p]) / tau[r]
+        for j in range(n):
+            a[r, j] = (
+                normal[p, 0] * jacobian[p, 0, j]
+                + normal[p, 1] * jacobian[p, 1, j]
+                + (normal[p, 2] * jacobian[p, 2, j])
+            )
+    return a, b, tau
+
+
+@jit
+def objective(
+    jacobian: np.ndarray, x_dot: np.ndarray, orientation_weight: float,
+    posture: np.ndarray, posture_weight: float, dq_prev: np.ndarray,
+    smoothing_weight: float,
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled  # fmt: skip
+    """``(H, g)`` of ``|W (J dq - x_dot)|^2 + lambda_p |dq - N posture|^2 + lambda_s |dq -
+    dq_prev|^2`` (halved), with ``N`` the null-space projector of J (damped 1e-6)."""
+    n = jacobian.shape[1]
+    w = np.ones(6)
+    w[3:] = orientation_weight * orientation_weight
+    weighted = jacobian.T * w  # (n, 6)
+    hessian = weighted @ jacobian + (posture_weight + smoothing_weight) * np.eye(n)
+    jjt = jacobian @ jacobian.T + 1e-12 * np.eye(6)
+    null_posture = posture - jacobian.T @ np.linalg.solve(jjt, jacobian @ posture)
+    gradient = -(weighted @ x_dot + posture_weight * null_posture + smoothing_weight * dq_prev)
+    return hessian, gradient
+
+
+@jit
+def qp_matrices(
+    hessian: np.ndarray, gradient: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+    a: np.ndarray, b: np.ndarray, w: np.ndarray, dq_prev: np.ndarray, max_rows: int,
+):  # pragma: no cover - compiled  # fmt: skip
+    """daqp's ``(H, f, A, upper, lower)`` over ``[dq, s]``: ``lo <= dq <= hi``, ``s >= 0``
+    and ``a_i dq + s_i >= b_i`` for the rows some command in the box could break (at
+    most ``max_rows``, the most demanding at ``dq_prev``), each slack weighted ``w_i``."""
+    n = hessian.shape[0]
+    demand = np.empty(b.shape[0])
+    keep = np.zeros(b.shape[0], np.bool_)
+    for r in range(b.shape[0]):
+        least = 0.0  # the smallest a dq in the box
+        for j in range(n):
+            least += a[r, j] * (lo[j] if a[r, j] > 0 else hi[j])
+        keep[r] = least < b[r]
+        demand[r] = b[r] - a[r] @ dq_prev
+    index = np.flatnonzero(keep)
+    if index.shape[0] > max_rows:
+        index = index[np.argsort(-demand[index])[:max_rows]]
+    m = index.shape[0]
+    h = np.zeros((n + m, n + m))
+    h[:n, :n] = hessian
+    f = np.zeros(n + m)
+    f[:n] = gradient
+    constraints = np.zeros((m, n + m))
+    upper = np.full(n + 2 * m, INFINITY)
+    lower = np.zeros(n + 2 * m)
+    upper[:n] = hi
+    lower[:n] = lo
+    for r in range(m):
+        h[n + r, n + r] = w[index[r]]
+        constraints[r, :n] = a[index[r]]
+        constraints[r, n + r] = 1.0
+        lower[n + m + r] = b[index[r]]
+    return h, f, constraints, upper, lower, m
+
+
+drop_stale_cache(__file__, joint_bounds, (_layout,))

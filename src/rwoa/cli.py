@@ -150,26 +150,42 @@ def cmd_paper(args: argparse.Namespace) -> int:
     scenario = load(args.scenario)
     faults = _faults(args, scenario.faults)
     sims = ["mujoco", "kinematic"] if args.sim == "both" else [args.sim]
+    methods = list(PAPER_METHODS)
+    for name in (m.strip() for m in (args.also or "").split(",")):
+        if name and name not in METHOD_CHOICES:
+            raise InvalidInput("--also", name, f"one of {list(METHOD_CHOICES)}")
+        if name and name not in methods:
+            methods.append(name)
     ok = True
     for sim in sims:
         out = Path(args.out) if len(sims) == 1 else Path(args.out) / sim
         progress = False if args.no_progress else None
         summary = run_paper(
-            out, scenario, sim, progress=progress, faults=faults, replay=not args.no_replay
-        )
+            out, scenario, sim, methods, progress=progress, faults=faults,
+            replay=not args.no_replay,
+        )  # fmt: skip
         print(f"\nSection VI ({summary['scenario']}, {sim}):")
         _print_table(list(summary["methods"].values()), OUTCOME_COLUMNS)
         outcome = summary["outcome"]
         print("paper outcome holds: " + ", ".join(f"{m}: {_cell(v)}" for m, v in outcome.items()))
+        if summary["success"]:
+            print(
+                "collision-free and reached: "
+                + ", ".join(f"{m}: {_cell(v)}" for m, v in summary["success"].items())
+            )
         page = "" if args.no_replay else f" and {out / 'replay.html'}"
         print(f"wrote {out / 'summary.json'}, {out / 'comparison.png'}{page}")
         ok = ok and all(outcome.values())
         if args.sweep:
-            sweep = sweep_paper(args.scenario, sim, offset_m=args.sweep_offset)
+            sweep = sweep_paper(args.scenario, sim, offset_m=args.sweep_offset, methods=methods)
             (out / "sweep.json").write_text(json.dumps(sweep, indent=2) + "\n")
+            others = "".join(
+                f"; {m} collision-free and reached in {n}/{sweep['cases']}"
+                for m, n in sweep["succeeded"].items()
+            )
             print(
                 f"start-offset sweep (+/-{args.sweep_offset} m): outcome held in "
-                f"{sweep['held']}/{sweep['cases']} cases; wrote {out / 'sweep.json'}"
+                f"{sweep['held']}/{sweep['cases']} cases{others}; wrote {out / 'sweep.json'}"
             )
     return 0 if ok else 1
 
@@ -437,6 +453,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="also shift the obstacles' starts and report how often the outcome holds",
     )
     p.add_argument("--sweep-offset", type=float, default=0.05, help="sweep range [m] (0.05)")
+    p.add_argument(
+        "--also",
+        default="",
+        help="comma-separated methods to run beside the paper's (e.g. predictive); "
+        "reported as collision-free and reached, not in the paper's outcome",
+    )
     p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     p.add_argument("--no-replay", action="store_true", help="skip the 3D replay page")
     _add_fault_option(p)

@@ -45,6 +45,16 @@ def paper_outcome(methods: dict[str, dict[str, Any]]) -> dict[str, bool]:
     return checks
 
 
+def method_success(methods: dict[str, dict[str, Any]]) -> dict[str, bool]:
+    """For each method beyond the paper's three: collision-free (obstacles, floor,
+    itself) and at the target."""
+    return {
+        name: bool(not m["collision"] and m["reached"])
+        for name, m in methods.items()
+        if name not in PAPER_METHODS
+    }
+
+
 def run_paper(
     out_dir: str | Path | None = None,
     scenario: Scenario | str | Path = "paper",
@@ -80,6 +90,7 @@ def run_paper(
         "simulator": simulator or loaded.simulator,
         "methods": metrics,
         "outcome": paper_outcome(metrics),
+        "success": method_success(metrics),
     }
     applied = faults if faults is not None else loaded.faults
     if applied is not None:
@@ -136,10 +147,13 @@ def sweep_paper(
     samples: int = 3,
     seed: int | None = None,
     progress: bool = False,
+    methods: Sequence[str] = PAPER_METHODS,
 ) -> dict[str, Any]:
     """Shift each obstacle's start by offsets in ``[-offset_m, offset_m]`` per axis
     (a grid of ``samples`` values along each obstacle's x, y, z; or ``samples`` random
-    draws when ``seed`` is given) and report how often the paper's outcome holds."""
+    draws when ``seed`` is given) and report how often the paper's outcome holds (its
+    methods among ``methods``), and how often each other method of ``methods``
+    succeeds (:func:`method_success`: ``succeeded``)."""
     loaded = as_scenario(scenario)
     robot = loaded.load_robot()
     count = len(loaded.obstacles)
@@ -157,17 +171,29 @@ def sweep_paper(
         cases = [rng.uniform(-offset_m, offset_m, (count, 3)) for _ in range(samples)]
     rows: list[dict[str, Any]] = []
     held = 0
+    succeeded = {m: 0 for m in methods if m not in PAPER_METHODS}
     for offsets in cases:
         shifted = shift_obstacles(loaded, offsets)
         metrics = {
             method: run_scenario(shifted, method, simulator, robot=robot, progress=progress).metrics
-            for method in PAPER_METHODS
+            for method in methods
         }
         outcome = paper_outcome(metrics)
         holds = all(outcome.values())
         held += holds
-        rows.append({"offsets_m": offsets.tolist(), "outcome": outcome, "holds": holds})
-    return {"cases": len(rows), "held": held, "fraction": held / len(rows), "rows": rows}
+        success = method_success(metrics)
+        for name, ok in success.items():
+            succeeded[name] += ok
+        rows.append(
+            {"offsets_m": offsets.tolist(), "outcome": outcome, "holds": holds, "success": success}
+        )
+    return {
+        "cases": len(rows),
+        "held": held,
+        "fraction": held / len(rows),
+        "succeeded": succeeded,
+        "rows": rows,
+    }
 
 
-__all__ = ["paper_outcome", "run_paper", "shift_obstacles", "sweep_paper"]
+__all__ = ["method_success", "paper_outcome", "run_paper", "shift_obstacles", "sweep_paper"]

@@ -385,8 +385,9 @@ class RobotModel:
             distance_ok = False
         if not distance_ok:
             raise InvalidInput("influence_distance", influence_distance, "a distance >= 0 [m]")
-        # one size comparison (about 0.1 us on the loaded project machine, against a 28 us
-        # control step); a full shape and dtype check cost 0.45 us
+        # one size comparison: 0.12 us alone on the loaded project machine (a full shape and
+        # dtype check: 0.45 us); the controller step with it, benchmarks/ab_latency.py in
+        # both orders (the second tree runs 7-9 % slower in an A/A), N = 1: +1 % and +2.5 %
         if rows is not None and getattr(rows, "size", -1) != len(obstacles) * ROW_SIZE:
             raise InvalidInput(
                 "rows",

@@ -87,9 +87,11 @@ def register_method(
     modulate: bool,
     safety: bool,
     summary: str = "",
+    measured_reference: bool = False,
 ) -> Method:
     """Register a user's method: ``make_controller(name, ...)`` then builds a controller
-    with ``strategy()`` (an ``rwoa.control.AvoidanceStrategy``). A built-in name cannot
+    with ``strategy()`` (an ``rwoa.control.AvoidanceStrategy``); ``measured_reference``:
+    see :attr:`Method.measured_reference`. A built-in name cannot
     be replaced; registering a user's name again replaces it."""
     if not isinstance(name, str) or not name.isidentifier():
         raise InvalidInput("name", name, "a method name (letters, digits, underscores)")
@@ -97,7 +99,7 @@ def register_method(
         raise InvalidInput("name", name, f"a name other than the built-in {method_names()[: len(_BUILT_IN)]}")
     if not callable(strategy):
         raise InvalidInput("strategy", strategy, "a zero-argument factory of a strategy")
-    entry = Method(name, strategy, bool(modulate), bool(safety), summary)
+    entry = Method(name, strategy, bool(modulate), bool(safety), summary, bool(measured_reference))
     _REGISTRY[name] = entry
     return entry
 

@@ -77,7 +77,7 @@ with ``PredictiveParams.acceleration_limits``)."""
 class PredictiveParams:
     """The ``predictive`` strategy's parameters (the module notes say what each does)."""
 
-    horizons_s: tuple[float, ...] = (0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
+    horizons_s: tuple[float, ...] = (0.05, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
     """Prediction horizons tau [s] (each > 0)."""
     stop_distance: float = 0.02
     """d_s [m]: the distance every pair keeps, now and predicted."""

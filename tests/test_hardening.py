@@ -287,3 +287,30 @@ def test_complex_and_string_arrays_are_not_read_as_reals(panda: RobotModel) -> N
         Obstacle(center=["0.1", "0.2", "0.3"], axes=[0.1] * 3)
     with pytest.raises(InvalidInput, match="^axes: "):
         Obstacle(center=[0.0] * 3, axes=np.array([0.1, 0.1, 0.1 + 1j]))
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [{"max_ee_speed": "a"}, {"max_ee_speed": True}, {"joint_velocity_limits": 1.0}],
+)
+def test_params_reject_values_of_the_wrong_kind(changes):
+    """A string or a bool where a number goes (and a number where a flag goes) is an
+    InvalidInput naming the field, not a TypeError later or a silent 1.0."""
+    from rwoa.control import ControllerParams
+
+    (field,) = changes
+    with pytest.raises(InvalidInput, match=field):
+        ControllerParams(**changes)
+
+
+@pytest.mark.parametrize("dt", ["0.01", None, 1j])
+def test_step_rejects_a_period_that_is_not_a_real_number(dt):
+    import rwoa
+    from rwoa.control import make_controller
+    from rwoa.robot import load_robot
+
+    robot = load_robot("panda")
+    q = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
+    controller = make_controller("rwoa", robot, rwoa.LinearDS(robot.ee_position(q), 1.0))
+    with pytest.raises(InvalidInput, match="dt"):
+        controller.step(q, 0.0, [], dt)

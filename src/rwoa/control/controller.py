@@ -190,8 +190,12 @@ class WholeBodyController:
             q = np.ascontiguousarray(q, dtype=float)
             if q.shape != (robot.dof,) or not np.isfinite(q).all():
                 raise InvalidInput("q", q, f"{robot.dof} finite joint positions [rad]")
-        if not dt > 0 or not math.isfinite(dt):
-            raise InvalidInput("dt", dt, "a finite control period > 0 [s]")
+        try:
+            dt_is_valid = dt > 0 and math.isfinite(dt)
+        except TypeError:  # a str, a complex, None
+            dt_is_valid = False
+        if not dt_is_valid:
+            raise InvalidInput("dt", dt, "a finite control period > 0 [s], a real number")
         dt = float(dt)
         if self._distances_of is not p:  # first step, or the params were replaced
             self._distances = self._distance_request(p)

@@ -76,9 +76,16 @@ class ControllerParams:
             raise InvalidInput("limit_mode", self.limit_mode, "'uniform' or 'priority'")
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, bool | str):
+            kind = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
+            if kind == "str":
                 continue
-            if not isinstance(value, int | float) or value != value or value < 0:
+            if kind == "bool":
+                if not isinstance(value, bool | np.bool_):
+                    raise InvalidInput(f.name, value, "true or false")
+                continue
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise InvalidInput(f.name, value, "a finite number >= 0")
+            if value != value or value < 0:
                 raise InvalidInput(f.name, value, "a finite number >= 0")
             if value == float("inf"):
                 raise InvalidInput(f.name, value, "a finite number >= 0")

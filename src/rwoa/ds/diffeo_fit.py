@@ -154,7 +154,7 @@ def fit_diffeomorphic(
     stages: int = 5,
     samples_per_trajectory: int = 150,
     step_fraction: float = 0.5,
-    safety: float = 0.7,
+    safety: float = 0.5,
     tolerance: float = 0.001,
     smallest_widths: tuple[float, ...] = (0.02, 0.1),
     largest_width: float = 1.0,

@@ -1,6 +1,6 @@
 """Demonstrations: loading (CSV, NPZ, LASA), smoothed differentiation, reproduction metrics.
 
-File formats read by :func:`load_demonstrations` (full description in ``docs/seds.md``):
+File formats read by :func:`load_demonstrations` (full description in ``docs/ds-learning.md``):
 
 - **CSV**: one row per sample, columns ``trajectory id, t, x, y[, z]`` (any number of
   position columns, at least one). An optional first row of column names is detected

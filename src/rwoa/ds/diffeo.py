@@ -38,7 +38,6 @@ from typing import Any
 import numpy as np
 
 from rwoa._validate import finite_array, points, positive_scalar
-from rwoa.ds import _diffeo_kernels
 from rwoa.ds._model_file import read_model, write_model
 from rwoa.errors import InvalidInput
 
@@ -114,6 +113,8 @@ class DiffeomorphicDS:
             metadata = json.loads(json.dumps(dict(self.metadata)))
         except (TypeError, ValueError) as exc:
             raise InvalidInput("metadata", self.metadata, "a JSON-serializable mapping") from exc
+        from rwoa.ds import _diffeo_kernels  # lazy: numba stays out of `import rwoa`
+
         rho2 = widths**2
         target_image = _diffeo_kernels.transform(attractor[None], centers, displacements, rho2)[0]
         for name, value in (
@@ -143,6 +144,8 @@ class DiffeomorphicDS:
 
     def transform(self, x: np.ndarray) -> np.ndarray:
         """``phi(x)`` (..., d) [m] of positions ``x`` (..., d) [m]."""
+        from rwoa.ds import _diffeo_kernels  # lazy: numba stays out of `import rwoa`
+
         x = points("x", x, self.attractor.size)
         flat = np.ascontiguousarray(x.reshape(-1, x.shape[-1]))
         images = _diffeo_kernels.transform(flat, self.centers, self.displacements, self._rho2)
@@ -158,6 +161,8 @@ class DiffeomorphicDS:
         The finiteness check runs in the kernel (``np.isfinite`` on the input was a
         fifth of a single-point call).
         """
+        from rwoa.ds import _diffeo_kernels  # lazy: numba stays out of `import rwoa`
+
         x = np.asarray(x, dtype=float)
         if x.shape[-1:] != self.attractor.shape:
             raise InvalidInput("x", x, f"points of shape (..., {self.attractor.size})")

@@ -15,7 +15,7 @@ objectives are :mod:`rwoa.ds.seds_objective`, the fit :mod:`rwoa.ds.seds_fit`.
 
 Fitting (:func:`rwoa.ds.seds_fit.fit_seds`) starts from EM (scikit-learn) on
 ``(x, x_dot)`` and minimizes either SEDS objective with L-BFGS-B over a parameterization
-in which the constraints hold by construction (see ``docs/seds.md``):
+in which the constraints hold by construction (see ``docs/ds-learning.md``):
 
     priors            pi = softmax(w)                                   w (K,)
     position means    mu_k free                                         (K, d)

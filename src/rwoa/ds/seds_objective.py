@@ -1,7 +1,7 @@
 """SEDS parameterization and objectives: the flat vector ``theta`` and its gradients.
 
 Every ``theta`` is a valid, stable SEDS model (the constraints hold by construction;
-see :mod:`rwoa.ds.seds` and ``docs/seds.md``). :func:`objective_and_gradient` gives the
+see :mod:`rwoa.ds.seds` and ``docs/ds-learning.md``). :func:`objective_and_gradient` gives the
 likelihood or MSE objective and its exact gradient for L-BFGS-B
 (:func:`rwoa.ds.seds_fit.fit_seds`).
 """

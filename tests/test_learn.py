@@ -64,3 +64,18 @@ def test_model_files_carry_their_learner(tmp_path: Path):
         load_ds(tmp_path / "unknown.npz")
     with pytest.raises(InvalidInput, match="path"):
         load_ds(tmp_path / "absent.npz")
+
+
+def test_learn_ds_command_picks_the_learner(tmp_path: Path):
+    from rwoa.cli import learn_ds_command
+
+    demos = tmp_path / "demos.npz"
+    np.savez(demos, **{f"traj_{i}": t for i, t in enumerate(arcs())})
+    summary = learn_ds_command(str(demos), None, str(tmp_path / "default.npz"), dt=0.01)
+    assert summary["method"] == "diffeomorphic" and summary["layers"] >= 1
+    assert isinstance(load_ds(tmp_path / "default.npz"), DiffeomorphicDS)
+    summary = learn_ds_command(str(demos), 1, str(tmp_path / "seds.npz"), "mse", 0.01)
+    assert summary["method"] == "seds" and summary["components"] == 1
+    assert isinstance(load_ds(tmp_path / "seds.npz"), SEDS)
+    with pytest.raises(InvalidInput, match="SEDS only"):
+        learn_ds_command(str(demos), 2, str(tmp_path / "x.npz"), dt=0.01, method="diffeomorphic")

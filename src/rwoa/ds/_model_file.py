@@ -24,19 +24,19 @@ def write_model(
     path = Path(path)
     if path.suffix != ".npz":
         path = path.with_name(path.name + ".npz")
-    np.savez(
-        path,
+    entries: dict[str, Any] = {name: np.asarray(value) for name, value in arrays.items()}
+    entries.update(
         learner=np.array(learner),
         format_version=np.array(version),
         metadata=np.array(json.dumps(dict(metadata))),
-        **{name: np.asarray(value) for name, value in arrays.items()},
     )
+    np.savez(path, **entries)
     return path
 
 
 def read_model(
     path: str | Path, learner: str, version: int, required: tuple[str, ...], legacy: bool = False
-) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+) -> tuple[dict[str, Any], dict[str, Any]]:
     """The ``required`` arrays and the metadata of a file written by :func:`write_model`.
 
     ``legacy``: accept a file without a ``learner`` entry (written before it existed).
@@ -55,5 +55,5 @@ def read_model(
         found = int(archive["format_version"])
         if found != version:
             raise InvalidInput("format_version", found, f"{version}")
-        arrays = {name: archive[name] for name in required}
+        arrays: dict[str, Any] = {name: archive[name] for name in required}
         return arrays, json.loads(str(archive["metadata"]))

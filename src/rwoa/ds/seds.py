@@ -238,7 +238,8 @@ class SEDS:
         Files written before model files named their learner are read too.
         """
         arrays, metadata = read_model(path, LEARNER, FORMAT_VERSION, _STORED, legacy=True)
-        return cls(**{**arrays, "objective": str(arrays["objective"])}, metadata=metadata)
+        arrays["objective"] = str(arrays["objective"])
+        return cls(**arrays, metadata=metadata)
 
 
 LEARNER = "seds"

@@ -3,6 +3,7 @@ reference, the stability conditions, the Lyapunov decrease, saving and loading."
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -141,16 +142,7 @@ def test_speed_cap_scales_the_field_without_turning_it():
     points = np.random.default_rng(8).normal(size=(100, 3)) * 2
     free = model(points)
     cap = float(np.median(np.linalg.norm(free, axis=1)))
-    capped = DiffeomorphicDS(
-        attractor=model.attractor,
-        centers=model.centers,
-        displacements=model.displacements,
-        widths=model.widths,
-        knots=model.knots,
-        speeds=model.speeds,
-        smoothing=model.smoothing,
-        max_speed=cap,
-    )(points)
+    capped = dataclasses.replace(model, max_speed=cap)(points)
     speeds = np.linalg.norm(capped, axis=1)
     assert np.all(speeds <= cap * (1 + 1e-12)) and np.sum(speeds < cap * 0.999) >= 40
     unit = free / np.linalg.norm(free, axis=1, keepdims=True)

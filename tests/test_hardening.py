@@ -314,3 +314,11 @@ def test_step_rejects_a_period_that_is_not_a_real_number(dt):
     controller = make_controller("rwoa", robot, rwoa.LinearDS(robot.ee_position(q), 1.0))
     with pytest.raises(InvalidInput, match="dt"):
         controller.step(q, 0.0, [], dt)
+
+
+def test_linear_ds_rejects_a_gain_that_overflows():
+    import rwoa
+
+    with pytest.raises(InvalidInput, match="gain"):
+        rwoa.LinearDS([0.0, 0.0, 0.0], gain=1e308)
+    assert np.isfinite(rwoa.LinearDS([0.0, 0.0, 0.0], gain=1e6)(np.ones(3))).all()

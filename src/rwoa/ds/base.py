@@ -28,6 +28,10 @@ class DynamicalSystem(Protocol):
         ...
 
 
+MAX_GAIN = 1e6
+"""[1/s]: the largest entry of a :class:`LinearDS` gain (a gain of 1e308 gave -inf)."""
+
+
 @dataclass(frozen=True)
 class LinearDS:
     """``f(x) = -A (x - x*)`` with a scalar gain or a positive-definite matrix ``A`` [1/s].
@@ -46,6 +50,8 @@ class LinearDS:
             raise InvalidInput("attractor", self.attractor, "a non-empty vector (d,)")
         d = attractor.size
         gain = finite_array("gain", self.gain)
+        if gain.size and np.max(np.abs(gain)) > MAX_GAIN:  # f would overflow to inf
+            raise InvalidInput("gain", self.gain, f"entries of at most {MAX_GAIN:g} [1/s]")
         if gain.ndim == 0:
             if gain <= 0:
                 raise InvalidInput("gain", self.gain, "a scalar > 0 or a (d, d) matrix")

@@ -96,7 +96,9 @@ def register_method(
     if not isinstance(name, str) or not name.isidentifier():
         raise InvalidInput("name", name, "a method name (letters, digits, underscores)")
     if name in {m.name for m in _BUILT_IN}:
-        raise InvalidInput("name", name, f"a name other than the built-in {method_names()[: len(_BUILT_IN)]}")
+        raise InvalidInput(
+            "name", name, f"a name other than the built-in {method_names()[: len(_BUILT_IN)]}"
+        )
     if not callable(strategy):
         raise InvalidInput("strategy", strategy, "a zero-argument factory of a strategy")
     entry = Method(name, strategy, bool(modulate), bool(safety), summary, bool(measured_reference))
@@ -107,5 +109,7 @@ def register_method(
 def unregister_method(name: str) -> None:
     """Remove a user's method registered with :func:`register_method`."""
     if name not in _REGISTRY or name in {m.name for m in _BUILT_IN}:
-        raise InvalidInput("name", name, f"a user's method, one of {method_names()[len(_BUILT_IN) :]}")
+        raise InvalidInput(
+            "name", name, f"a user's method, one of {method_names()[len(_BUILT_IN) :]}"
+        )
     del _REGISTRY[name]

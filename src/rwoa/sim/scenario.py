@@ -403,9 +403,11 @@ def parse_scenario(
     control_rate = _number(data.get("control_rate_hz", 100.0), "control_rate_hz", 0.0, strict=True)
     physics_rate = _number(data.get("physics_rate_hz", 1000.0), "physics_rate_hz")
     if not MIN_PHYSICS_RATE_HZ <= physics_rate <= 1e5:
-        raise InvalidInput("physics_rate_hz", physics_rate, ">= 500 Hz and <= 100 kHz (2 ms to 10 us)")
-    ratio = physics_rate / control_rate  # finite and >= 1 for rates the physics can run:
-    if not (1.0 <= ratio <= physics_rate) or abs(ratio - round(ratio)) > 1e-6 * ratio:
+        raise InvalidInput("physics_rate_hz", physics_rate, ">= 500 Hz and <= 100 kHz")
+    if not 1.0 <= control_rate <= physics_rate:  # keeps the ratio below finite
+        raise InvalidInput("control_rate_hz", control_rate, ">= 1 Hz and <= physics_rate_hz")
+    ratio = physics_rate / control_rate
+    if abs(ratio - round(ratio)) > 1e-6 * ratio:
         raise InvalidInput("physics_rate_hz", physics_rate, "a whole multiple of control_rate_hz")
     periods = duration * control_rate
     if abs(periods - round(periods)) > 1e-6 * max(1.0, periods):

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from rwoa._layout import ANGULAR_VELOCITY, CENTER, LINEAR_VELOCITY, ROTATION
+from rwoa._layout import ANGULAR_VELOCITY, CENTER, LINEAR_VELOCITY, ROTATION, TRUE_AXES
 from rwoa.obstacles import Obstacle
 
 if TYPE_CHECKING:
@@ -162,13 +162,12 @@ def _pairs_from_states(
     )
 
 
-def fastest_obstacle(rows: np.ndarray) -> float:
-    """An upper bound [m/s] of any obstacle surface point's speed: ``|v| + |w| a_max``."""
-    from rwoa._layout import TRUE_AXES
-
-    if rows.shape[0] == 0:
-        return 0.0
+def obstacle_speeds(rows: np.ndarray) -> tuple[np.ndarray, float]:
+    """Each obstacle's speed (N,) [m/s], and an upper bound [m/s] of any obstacle surface
+    point's speed: ``max |v| + |w| a_max`` (0 without obstacles)."""
     linear = np.linalg.norm(rows[:, LINEAR_VELOCITY : LINEAR_VELOCITY + 3], axis=1)
+    if rows.shape[0] == 0:
+        return linear, 0.0
     angular = np.linalg.norm(rows[:, ANGULAR_VELOCITY : ANGULAR_VELOCITY + 3], axis=1)
     reach = np.max(rows[:, TRUE_AXES : TRUE_AXES + 3], axis=1)
-    return float(np.max(linear + angular * reach))
+    return linear, float(np.max(linear + angular * reach))

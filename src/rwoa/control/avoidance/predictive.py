@@ -25,9 +25,9 @@ Per step, at joints ``q`` with the last command ``dq_prev``:
   collision: a pair predicted to meet in ``tau`` asks for an escape speed
   ``(d_s - d_tau) / tau`` now, small when the meeting is far ahead, and in the
   direction that leaves the obstacle's *future* position (sideways out of its path,
-  where the present normal would say backwards). (``predict_arm=False``: the arm held
-  at ``q``, all horizons in one evaluation, one row per pair at the horizon of its
-  smallest predicted distance; faster, measured less safe.)
+  where the present normal would say backwards). (Holding the arm at ``q`` instead,
+  all horizons in one evaluation, was faster and measured less safe on the tuning
+  seeds.)
 * **Self and floor.** A barrier ``d_dot >= -gamma (d - self_distance)`` for every pair
   of the arm's capsules within ``self_reach`` (:mod:`~rwoa.control.avoidance.self_floor`)
   and for the floor z = 0.
@@ -49,10 +49,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from rwoa._layout import LINEAR_VELOCITY
 from rwoa.control.avoidance import _predictive_kernels as kernels
 from rwoa.control.avoidance._predictive_kernels import joint_bounds
-from rwoa.control.avoidance.prediction import MovedStack, Pairs, fastest_obstacle, near_pairs
+from rwoa.control.avoidance.prediction import MovedStack, Pairs, near_pairs, obstacle_speeds
 from rwoa.control.params import ControllerParams
 from rwoa.control.strategy import Command, DistanceNeeds
 from rwoa.errors import InvalidInput
@@ -92,11 +91,6 @@ class PredictiveParams:
     """[m]: the distance the arm keeps from itself and from the floor (z = 0)."""
     self_reach: float = 0.12
     """[m]: self and floor pairs closer than this give a barrier row."""
-    predict_arm: bool = True
-    """Evaluate each horizon with the arm moved on at its last command,
-    ``q + dq_prev tau`` (one evaluation per horizon; each gives its own rows); False:
-    the arm held at ``q`` and every horizon in one evaluation, one row per pair at its
-    closest approach."""
     near_distance: float = 0.08
     """[m]: a predicted pair gives a row when closer than ``d_s`` plus this."""
     orientation_weight: float = 0.3
@@ -246,7 +240,8 @@ class Predictive:
         """Append the present and predicted rows ``a dq >= b``; the closest present pair."""
         p = self.predictive
         d_s, gamma = p.stop_distance, p.barrier_rate
-        reach = min(p.max_reach, d_s + 0.2 + fastest_obstacle(rows) / gamma)
+        speed, fastest = obstacle_speeds(rows)
+        reach = min(p.max_reach, d_s + 0.2 + fastest / gamma)
         now = near_pairs(robot, q, obstacles, rows, reach)
         closest = None
         if now.distance.shape[0]:
@@ -259,40 +254,27 @@ class Predictive:
             weights.append(np.full(a.shape[0], p.slack_weight))
             closest = (now, int(np.argmin(now.distance)))
         # a slow obstacle's horizons are stretched so that it is seen to its closest
-        # approach
+        # approach; every horizon's rows moved at once (horizon-major), then one
+        # evaluation per horizon with the arm at q + dq_prev tau
         count = rows.shape[0]
-        velocity = rows[:, LINEAR_VELOCITY : LINEAR_VELOCITY + 3]
-        speed = np.sqrt(np.einsum("ij,ij->i", velocity, velocity))
         stretch = np.clip(p.travel_m / np.maximum(speed * p.horizons_s[-1], 1e-9), 1.0, 4.0)
-        if p.predict_arm:  # one evaluation per horizon, the arm at q + dq_prev tau
-            for h in range(self._horizons.shape[0]):
-                moved, taus = kernels.stacked_rows(rows, self._horizons[h : h + 1], stretch)
-                q_tau = np.clip(q + dq_prev * self._horizons[h], robot.q_lower, robot.q_upper)
-                ahead = near_pairs(
-                    robot, q_tau, obstacles, moved, d_s + p.near_distance, self._moved
-                )
-                if ahead.distance.shape[0]:
-                    a, b, tau = kernels.predicted_rows(
-                        ahead.distance, ahead.normal, ahead.shape, ahead.obstacle,
-                        ahead.jacobian, taus, count, len(robot.collision_shapes), d_s,
-                    )  # fmt: skip
-                    a_rows.append(a)
-                    b_rows.append(b + a @ dq_prev)
-                    weights.append(p.slack_weight * p.horizons_s[0] / tau)
-            return closest
-        # every horizon in one evaluation: the obstacles' rows stacked, horizon-major
         stacked, taus = kernels.stacked_rows(rows, self._horizons, stretch)
-        ahead = near_pairs(robot, q, obstacles, stacked, d_s + p.near_distance, self._moved)
-        if ahead.distance.shape[0]:
-            # per (shape, obstacle), the horizon where the predicted distance is smallest:
-            # at the closest approach the normal leaves the obstacle's path sideways
-            a, b, tau = kernels.predicted_rows(
-                ahead.distance, ahead.normal, ahead.shape, ahead.obstacle, ahead.jacobian,
-                taus, count, len(robot.collision_shapes), d_s,
-            )  # fmt: skip
-            a_rows.append(a)
-            b_rows.append(b)
-            weights.append(p.slack_weight * p.horizons_s[0] / tau)
+        for h, horizon in enumerate(p.horizons_s):
+            moved, moved_taus = (
+                stacked[h * count : (h + 1) * count],
+                taus[h * count : (h + 1) * count],
+            )
+            q_tau = np.clip(q + dq_prev * horizon, robot.q_lower, robot.q_upper)
+            ahead = near_pairs(robot, q_tau, obstacles, moved, d_s + p.near_distance, self._moved)
+            if ahead.distance.shape[0]:
+                # per (shape, obstacle) one row, at its smallest predicted distance
+                a, b, tau = kernels.predicted_rows(
+                    ahead.distance, ahead.normal, ahead.shape, ahead.obstacle,
+                    ahead.jacobian, moved_taus, count, len(robot.collision_shapes), d_s,
+                )  # fmt: skip
+                a_rows.append(a)
+                b_rows.append(b + a @ dq_prev)
+                weights.append(p.slack_weight * p.horizons_s[0] / tau)
         return closest
 
     def _self_floor_rows(

@@ -89,8 +89,8 @@ def test_body_obstacle_rwoa_keeps_ee_twist_and_increases_body_clearance(
     dq_ds = base.step(q, 0.0, [obstacle], 0.01)
     assert rwoa.last.delta_h == 1.0 and rwoa.last.body.link == "panda_link4"
     jacobian = panda.ee_jacobian(q)
-    scale = rwoa.last.velocity_scale  # uniform velocity-limit scaling of the whole command
-    np.testing.assert_allclose(jacobian @ dq_rwoa, scale * (jacobian @ dq_ds), atol=2e-3)
+    # limit_mode "priority" (the default): the body term leaves the EE twist as it is
+    np.testing.assert_allclose(jacobian @ dq_rwoa, jacobian @ dq_ds, atol=1e-9)
     dt = 0.01
     gain_rwoa = panda.clearance(q + dq_rwoa * dt, [obstacle]).body - start.body
     gain_ds = panda.clearance(q + dq_ds * dt, [obstacle]).body - start.body
@@ -331,6 +331,7 @@ def literal_step(
     q: np.ndarray,
     obstacles: list[Obstacle],
     dt: float,
+    rest: np.ndarray | None = None,
 ):
     """The whole step, literally: (dq, StepInfo fields as a dict, next reference)."""
     p, robot = controller.params, controller.robot
@@ -371,11 +372,46 @@ def literal_step(
     dq, saturated, scale, damping = limits(
         robot, state.ee_jacobian, x_dot, body, v0, blend, p, q, dt
     )
+    if isinstance(controller.strategy, NullSpaceAvoidance) and p.posture_gain > 0:
+        dq = literal_posture(robot, state, p, q, dt, rest, dq, saturated)
     info = dict(
         reference=reference, task_velocity=x_dot, safety_velocity=safety, velocity_scale=scale,
         saturated=saturated, delta_h=blend, delta_v=dv, v0=v0, damping=damping,
     )  # fmt: skip
     return dq, info, reference + (xi_dot + safety) * scale * dt
+
+
+def literal_posture(robot, state, p, q, dt, rest, dq, saturated):
+    """The posture term, last: ``w k_p N (q_rest - q)`` over the free joints, w from the
+    closest of the body and EE critical points, and its largest fraction within every
+    bound."""
+    distances = [point.distance for point in (state.body, state.ee) if point is not None]
+    d, d_i = min(distances, default=np.inf), p.influence_distance
+    if d <= d_i:
+        return dq
+    weight = 1.0
+    if d < d_i + p.posture_fade_distance:
+        weight = 0.5 * (1 - np.cos(np.pi * (d - d_i) / p.posture_fade_distance))
+    free = ~saturated
+    if free.sum() <= 6:
+        return dq
+    jacobian = state.ee_jacobian[:, free]
+    pinv, _ = literal_pinv(jacobian, p.damping, p.singular_threshold)
+    posture = np.zeros(robot.dof)
+    posture[free] = (np.eye(free.sum()) - pinv @ jacobian) @ (
+        weight * p.posture_gain * (rest - q)[free]
+    )
+    lo, hi = np.full(robot.dof, -np.inf), np.full(robot.dof, np.inf)
+    if p.joint_position_limits:
+        lo, hi = literal_bounds(robot, p, q, dt)
+    if p.joint_velocity_limits:
+        lo, hi = np.maximum(lo, -robot.dq_max), np.minimum(hi, robot.dq_max)
+    fractions = [1.0]
+    for i in range(robot.dof):
+        if abs(posture[i]) > 1e-12:
+            bound = hi[i] if posture[i] > 0 else lo[i]
+            fractions.append((bound - dq[i]) / posture[i])
+    return dq + max(min(fractions), 0.0) * posture
 
 
 def literal_bounds(robot: RobotModel, p: ControllerParams, q: np.ndarray, dt: float):
@@ -479,13 +515,18 @@ def literal_priority(robot, jacobian, x_dot, body, v0, blend, p, q, dt):
 
 
 def assert_matches_literal(
-    controller: WholeBodyController, q: np.ndarray, t: float, obstacles: list[Obstacle], dt: float
+    controller: WholeBodyController,
+    q: np.ndarray,
+    t: float,
+    obstacles: list[Obstacle],
+    dt: float,
+    rest: np.ndarray | None = None,
 ):
-    """One controller step against :func:`literal_step` from the same reference."""
-    state = controller.robot.evaluate(
-        q, obstacles, max(controller.params.influence_distance,
-                          controller.params.safety_influence_distance),
-    )  # fmt: skip
+    """One controller step against :func:`literal_step` from the same reference; ``rest``:
+    the posture term's q_rest (default: the strategy's, see tests/test_posture.py)."""
+    p = controller.params
+    reach = p.influence_distance + (p.posture_fade_distance if p.posture_gain > 0 else 0.0)
+    state = controller.robot.evaluate(q, obstacles, max(reach, p.safety_influence_distance))
     if not controller.safety:
         state = state._replace(ee=None)
     if not isinstance(controller.strategy, NullSpaceAvoidance):
@@ -494,8 +535,10 @@ def assert_matches_literal(
     reference = state.ee_position.copy() if before is None else before.copy()
     goal = controller.goal_rotation if controller.goal_rotation is not None else state.ee_rotation
     dq = controller.step(q, t, obstacles, dt)
+    if rest is None and isinstance(controller.strategy, NullSpaceAvoidance):
+        rest = controller.strategy.rest_posture
     dq_literal, info, next_reference = literal_step(
-        controller, state, reference, goal, q, obstacles, dt
+        controller, state, reference, goal, q, obstacles, dt, rest
     )
     # to rounding: the SVD here and the compiled Jacobi eigensolver differ by ~1e-16
     # relative, amplified by the conditioning of J near singularities and of the re-solve
@@ -544,6 +587,9 @@ def random_params(rng: np.random.Generator):
         joint_position_limits=bool(rng.random() < 0.8),
         limit_mode=str(rng.choice(["uniform", "priority"])),
         position_limit_buffer=rng.uniform(0.0, 0.05),
+        posture_gain=float(rng.choice([0.0, rng.uniform(0.5, 20.0)])),
+        posture_fade_distance=float(rng.choice([0.0, rng.uniform(0.02, 0.2)])),
+        rest_posture=None if rng.random() < 0.5 else tuple(rng.uniform(-2.0, 2.0, 7)),
     )
 
 
@@ -594,7 +640,8 @@ def random_obstacles(robot: RobotModel, q: np.ndarray, rng: np.random.Generator,
 def test_step_matches_the_literal_reference(panda: RobotModel, kind: str):
     rng = np.random.default_rng(["free", "near_limits", "singular"].index(kind))
     seen = dict.fromkeys(
-        ["saturated", "re-solved", "body", "safety", "scaled", "reanchored", "inside"], 0
+        ["saturated", "re-solved", "body", "safety", "scaled", "reanchored", "inside", "posture"],
+        0,
     )
     for _ in range(40):
         params = random_params(rng)
@@ -606,10 +653,11 @@ def test_step_matches_the_literal_reference(panda: RobotModel, kind: str):
         orientation = None if rng.random() < 0.5 else rng.normal(size=4)
         controller = make_controller(name, panda, ds, params, target_orientation=orientation)
         dt = float(rng.choice([0.005, 0.01, 0.03]))
+        rest = q.copy() if params.rest_posture is None else np.array(params.rest_posture)
         for k in range(6):
             if k == 3:  # the arm was pushed: the reference is re-anchored
                 q = np.clip(q + rng.normal(scale=0.1, size=7), panda.q_lower, panda.q_upper)
-            dq = assert_matches_literal(controller, q, k * dt, obstacles, dt)
+            dq = assert_matches_literal(controller, q, k * dt, obstacles, dt, rest)
             assert np.all(np.isfinite(dq))
             info = controller.last
             seen["saturated"] += bool(info.saturated.any())
@@ -620,10 +668,17 @@ def test_step_matches_the_literal_reference(panda: RobotModel, kind: str):
             error = np.linalg.norm(info.reference - info.ee_position)
             seen["reanchored"] += error == pytest.approx(params.max_tracking_error, rel=1e-9)
             seen["inside"] += any(o.gamma(info.reference) <= 1 for o in obstacles)
+            near = [point.distance for point in (info.body, info.ee) if point is not None]
+            seen["posture"] += bool(  # the posture term had something to do
+                name == "rwoa"
+                and params.posture_gain > 0
+                and min(near, default=np.inf) > params.influence_distance
+                and np.abs(rest - q).max() > 1e-3
+            )
             q = q + dq * dt
     # the cases exercise every branch that they are meant to
     assert seen["body"] > 10 and seen["scaled"] > 10 and seen["reanchored"] > 10
-    assert seen["safety"] > 0 and seen["inside"] > 0
+    assert seen["safety"] > 0 and seen["inside"] > 0 and seen["posture"] > 5
     if kind == "near_limits":
         assert seen["saturated"] > 20 and seen["re-solved"] > 20
 

@@ -1,7 +1,7 @@
 """Task priority under the joint limits (``ControllerParams.limit_mode``): with
-``"priority"`` the body term of ``rwoa`` does not change the EE velocity that the
-task-only solve (``ds``) commands under the same limits; ``"uniform"`` (the default, see
-docs/controller.md) scales the whole command and lets the body term slow the task."""
+``"priority"`` (the default, see docs/controller.md) the body term of ``rwoa`` does not
+change the EE velocity that the task-only solve (``ds``) commands under the same limits;
+``"uniform"`` scales the whole command and lets the body term slow the task."""
 
 import numpy as np
 import pytest
@@ -55,13 +55,30 @@ def within_limits(robot: RobotModel, params: ControllerParams, q: np.ndarray, dq
     assert np.all(q_next <= robot.q_upper - buffer + 1e-9)
 
 
-PRIORITY = ControllerParams(limit_mode="priority")
+PRIORITY = ControllerParams(limit_mode="priority", posture_gain=0.0)
+UNIFORM = ControllerParams(limit_mode="uniform", posture_gain=0.0)
+"""The posture term off: these tests compare the body term's share alone."""
 
 
-def test_uniform_is_the_default():
-    """Priority is opt-in until it holds Section VI on every shipped robot (paper_talos
-    collides with it; docs/controller.md)."""
-    assert ControllerParams().limit_mode == "uniform"
+def test_priority_is_the_default_and_paper_talos_names_uniform():
+    """The paper's hierarchy holds by default; ``paper_talos`` keeps its outcome only
+    with one factor for the whole command and says so in its file (docs/controller.md)."""
+    from rwoa.scenario_run import load
+
+    assert ControllerParams().limit_mode == "priority"
+    assert load("paper_talos", check=False).controller_params.limit_mode == "uniform"
+    assert load("paper", check=False).controller_params.limit_mode == "priority"
+
+
+def test_default_rwoa_keeps_the_ee_velocity_of_ds(panda: RobotModel):
+    """With the default parameters (posture term on, but off this near an obstacle) the
+    body term does not slow the task: the issue's 4.5-fold slow-down is gone."""
+    dq_ds, _ = one_step(panda, Q, "ds", ControllerParams())
+    dq, info = one_step(panda, Q, "rwoa", ControllerParams())
+    assert info.delta_h == 1.0 and info.velocity_scale == 1.0
+    np.testing.assert_allclose(
+        ee_velocity(panda, Q, dq), ee_velocity(panda, Q, dq_ds), rtol=0, atol=1e-9
+    )
 
 
 def test_body_term_keeps_the_ee_velocity_of_ds(panda: RobotModel):
@@ -87,7 +104,7 @@ def test_body_term_keeps_the_ee_velocity_of_ds(panda: RobotModel):
     within_limits(panda, params, Q, dq)
 
     # the other mode: one factor for the whole command slows the task
-    uniform = ControllerParams(limit_mode="uniform")
+    uniform = UNIFORM
     dq_uniform, info_uniform = one_step(panda, Q, "rwoa", uniform)
     ratio = np.linalg.norm(v_ds) / np.linalg.norm(ee_velocity(panda, Q, dq_uniform))
     assert ratio == pytest.approx(1.0 / info_uniform.velocity_scale, rel=1e-6)
@@ -113,7 +130,7 @@ def test_position_limit_cuts_the_body_term_not_the_task(panda: RobotModel):
     assert np.linalg.norm(dq - dq_ds) > 1.0  # and still acts (measured: 1.29 rad/s)
     within_limits(panda, params, q, dq)
 
-    uniform = ControllerParams(limit_mode="uniform")
+    uniform = UNIFORM
     dq_uniform, info_uniform = one_step(panda, q, "rwoa", uniform)
     assert info_uniform.saturated[0]
     within_limits(panda, uniform, q, dq_uniform)
@@ -122,7 +139,7 @@ def test_position_limit_cuts_the_body_term_not_the_task(panda: RobotModel):
 def test_task_that_exceeds_the_limits_is_scaled_like_ds(panda: RobotModel):
     """A task too fast for the velocity limits: rwoa's task is scaled by the same factor
     as ds's, and the body term gets only what is left within the limits."""
-    params = ControllerParams(max_ee_speed=0.0, position_gain=5.0, limit_mode="priority")
+    params = ControllerParams(max_ee_speed=0.0, position_gain=5.0, posture_gain=0.0)
     dq_ds, info_ds = one_step(panda, Q, "ds", params, gain=20.0)
     dq, info = one_step(panda, Q, "rwoa", params, gain=20.0)
     assert info_ds.velocity_scale < 0.5

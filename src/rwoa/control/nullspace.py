@@ -1,4 +1,5 @@
-"""Null-space velocity control (paper Eq 15-26), as pure functions on arrays.
+"""Null-space velocity control (paper Eq 15-26) and the posture term beyond it, as pure
+functions on arrays.
 
 Shapes: ``J`` is (6, n) or (3, n); ``J0`` (3, n); joint vectors (n,).
 """
@@ -221,3 +222,43 @@ def _nullspace_avoidance(
     if denominator < 1e-12:
         return np.zeros_like(q_dot_task)
     return (blend * (v0 - along) / denominator) * row
+
+
+def posture_weight(clearance: float, influence_distance: float, fade_distance: float) -> float:
+    """The posture term's weight w (beyond the paper): 0 while the closest obstacle is
+    within d_i (``clearance <= influence_distance`` [m]), 1 beyond ``d_i +
+    fade_distance``, one minus the cosine blend of Eq 24 between. So the term fades out
+    smoothly as an obstacle comes near, and is off wherever the body term can act.
+    (Self-contained, so that numba can compile it: ``rwoa.control.avoidance.nullspace``.)"""
+    if clearance <= influence_distance:
+        return 0.0
+    if clearance >= influence_distance + fade_distance:
+        return 1.0
+    return 0.5 * (1.0 - math.cos(math.pi * (clearance - influence_distance) / fade_distance))
+
+
+def nullspace_projection(pinv: np.ndarray, jacobian: np.ndarray, velocity: np.ndarray):
+    """``N v = v - J^# (J v)`` (n,) for ``J`` (m, n), ``J^#`` (n, m) and ``v`` (n,): the
+    part of a joint velocity that does not move the task (exactly, where ``J^#`` is
+    undamped). The posture term is ``w k_p N (q_rest - q)``."""
+    return _nullspace_projection(
+        np.ascontiguousarray(pinv, dtype=np.float64),
+        np.ascontiguousarray(jacobian, dtype=np.float64),
+        np.ascontiguousarray(velocity, dtype=np.float64),
+    )
+
+
+@_jit
+def _nullspace_projection(
+    pinv: np.ndarray, jacobian: np.ndarray, velocity: np.ndarray
+) -> np.ndarray:  # pragma: no cover - compiled
+    n, m = pinv.shape
+    task_rate = np.zeros(m)  # J v, then v - J^# (J v), by loops (BLAS costs more here)
+    for j in range(m):
+        for i in range(n):
+            task_rate[j] += jacobian[j, i] * velocity[i]
+    out = velocity.copy()
+    for i in range(n):
+        for j in range(m):
+            out[i] -= pinv[i, j] * task_rate[j]
+    return out

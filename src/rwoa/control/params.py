@@ -6,6 +6,7 @@ no values); ``docs/controller.md`` explains each choice.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 from functools import cached_property
 
@@ -64,12 +65,25 @@ class ControllerParams:
     joint_position_limits: bool = True
     """Saturate joints that would cross a position limit within one step and re-solve
     the task with the others (see rwoa.control.limits)."""
-    limit_mode: str = "uniform"
-    """How velocity limits are met: ``"uniform"`` scales the whole command by one factor
-    (keeps its direction); ``"priority"`` scales the EE-task part to fit and then adds
-    the largest fraction of the null-space avoidance term that still fits."""
+    limit_mode: str = "priority"
+    """How velocity limits are met: ``"priority"`` (the paper's hierarchy, Eq 23, also
+    when the limits bind) limits the EE-task part alone and then adds the largest
+    fraction of the null-space avoidance term that still fits; ``"uniform"`` scales the
+    whole command by one factor (keeps its direction, lets the body term slow the task).
+    ``docs/controller.md`` compares them."""
     position_limit_buffer: float = 0.02
     """[rad]: joints are kept this far inside their URDF limits."""
+    posture_gain: float = 1.0
+    """k_p [1/s] of the null-space posture term (beyond the paper, lowest priority):
+    ``w k_p N (q_rest - q)`` with ``N = I - J^# J``, added after the task and the body
+    term in what the joint limits leave (0 disables it)."""
+    posture_fade_distance: float = 0.10
+    """[m]: the posture term's weight w is 0 while an obstacle is within d_i
+    (``influence_distance``) of the robot, 1 beyond ``d_i + posture_fade_distance``,
+    a cosine blend between (0: a step at d_i)."""
+    rest_posture: tuple[float, ...] | None = None
+    """q_rest (n,) [rad] of the posture term; None: the joints at the first step after
+    the controller's ``reset()``."""
 
     def __post_init__(self) -> None:
         if self.limit_mode not in ("uniform", "priority"):
@@ -77,7 +91,7 @@ class ControllerParams:
         for f in fields(self):
             value = getattr(self, f.name)
             kind = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
-            if kind == "str":
+            if kind == "str" or f.name == "rest_posture":
                 continue
             if kind == "bool":
                 if not isinstance(value, bool | np.bool_):
@@ -105,6 +119,10 @@ class ControllerParams:
             raise InvalidInput("singular_threshold", self.singular_threshold, "a number > 0")
         if self.max_tracking_error <= 0:
             raise InvalidInput("max_tracking_error", self.max_tracking_error, "a number > 0")
+        if self.posture_gain > MAX_POSTURE_GAIN:
+            raise InvalidInput("posture_gain", self.posture_gain, f"at most {MAX_POSTURE_GAIN} 1/s")
+        if self.rest_posture is not None:
+            object.__setattr__(self, "rest_posture", _joint_positions(self.rest_posture))
 
     @cached_property
     def settings(self) -> np.ndarray:
@@ -119,6 +137,33 @@ class ControllerParams:
             if key not in known:
                 raise InvalidInput(f"controller.{key}", values[key], f"one of {sorted(known)}")
         return cls(**values)
+
+
+MAX_POSTURE_GAIN = 1e6
+"""[1/s]: the largest ``posture_gain`` (larger gains only saturate the joints; with
+``rest_posture`` within :data:`MAX_REST_POSITION` the term stays finite)."""
+MAX_REST_POSITION = 100.0
+"""[rad]: the largest magnitude of a ``rest_posture`` entry."""
+
+
+def _joint_positions(value: object) -> tuple[float, ...]:
+    """``rest_posture`` as a tuple of finite floats [rad] (its length is checked against
+    the robot by the strategy that reads it)."""
+    allowed = f"None or a sequence of joint positions within +-{MAX_REST_POSITION} rad"
+    if isinstance(value, str | bytes) or not hasattr(value, "__len__"):
+        raise InvalidInput("rest_posture", value, allowed)
+    numbers = []
+    for item in value:
+        if isinstance(item, bool | np.bool_) or not isinstance(item, int | float | np.number):
+            raise InvalidInput("rest_posture", value, allowed)
+        if isinstance(item, complex | np.complexfloating) or not math.isfinite(item):
+            raise InvalidInput("rest_posture", value, allowed)
+        if abs(item) > MAX_REST_POSITION:
+            raise InvalidInput("rest_posture", value, allowed)
+        numbers.append(float(item))
+    if not numbers:
+        raise InvalidInput("rest_posture", value, allowed)
+    return tuple(numbers)
 
 
 SETTINGS_DTYPE = np.dtype(
@@ -144,10 +189,13 @@ SETTINGS_DTYPE = np.dtype(
         ("joint_position_limits", np.bool_),
         ("priority", np.bool_),
         ("position_limit_buffer", np.float64),
+        ("posture_gain", np.float64),
+        ("posture_fade_distance", np.float64),
     ]
 )
 """The parameters as compiled code reads them: the fields of :class:`ControllerParams`
-by name (``limit_mode`` as the flag ``priority``).
+by name (``limit_mode`` as the flag ``priority``; ``rest_posture``, whose length is the
+robot's, is passed as an array of its own).
 
 A one-element structured array, not a NamedTuple: numba types a NamedTuple argument in
 Python on every call, which cost 2.5-3.5 us per compiled call on this machine (a

@@ -15,8 +15,11 @@ from rwoa.errors import InvalidInput
 
 
 def random_model(d: int, layers: int, seed: int, safety: float = 0.9) -> DiffeomorphicDS:
-    """Layers with random centers, widths and directions, each at ``safety`` of its bound."""
+    """Layers with random centers, widths and directions, each at ``safety`` of its bound,
+    and a random latent gain (positive definite symmetric part plus a skew part)."""
     rng = np.random.default_rng(seed)
+    square, skew = rng.normal(size=(d, d)), rng.normal(size=(d, d))
+    gain = square @ square.T + 0.3 * np.eye(d) + (skew - skew.T)
     widths = rng.uniform(0.5, 3.0, layers)  # rho [1/m]
     directions = rng.normal(size=(layers, d))
     directions /= np.linalg.norm(directions, axis=1, keepdims=True)
@@ -29,6 +32,7 @@ def random_model(d: int, layers: int, seed: int, safety: float = 0.9) -> Diffeom
         knots=np.array([0.0, 0.5, 1.0, 3.0]),
         speeds=np.array([0.2, 0.6, 0.4, 0.5]),
         smoothing=0.05,
+        latent_gain=gain,
     )
 
 
@@ -43,7 +47,8 @@ def reference_transform(model: DiffeomorphicDS, x: np.ndarray) -> np.ndarray:
 
 
 def reference_velocity(model: DiffeomorphicDS, x: np.ndarray, step: float = 1e-6) -> np.ndarray:
-    """f(x) = J^-1 (-g(r)(phi(x) - y*)) with J by central differences and a dense solve."""
+    """f(x) = J^-1 (-s(r) A y / sqrt(|A y|^2 + r0^2)), y = phi(x) - y*, with J by central
+    differences and a dense solve."""
     d = x.size
     jacobian = np.empty((d, d))
     for j in range(d):
@@ -54,8 +59,9 @@ def reference_velocity(model: DiffeomorphicDS, x: np.ndarray, step: float = 1e-6
         jacobian[:, j] = (forward - backward) / (2 * step)
     y = reference_transform(model, x) - reference_transform(model, model.attractor)
     r = np.linalg.norm(y)
-    gain = np.interp(r, model.knots, model.speeds) / np.sqrt(r**2 + model.smoothing**2)
-    return np.linalg.solve(jacobian, -gain * y)
+    pulled = model.latent_gain @ y
+    gain = np.interp(r, model.knots, model.speeds) / np.sqrt(pulled @ pulled + model.smoothing**2)
+    return np.linalg.solve(jacobian, -gain * pulled)
 
 
 @pytest.mark.parametrize("d", [2, 3])
@@ -79,7 +85,8 @@ def test_batched_shapes_and_the_attractor():
 
 
 def test_lyapunov_function_decreases_along_the_field():
-    """dV/dt = grad V . f = -g(r) r^2 < 0 away from x* (checked by finite differences)."""
+    """dV/dt = grad V . f = -g y^T A y < 0 away from x* (checked by finite differences), with
+    a latent gain A that is far from symmetric."""
     model = random_model(2, layers=20, seed=3)
     points = np.random.default_rng(4).uniform(-3, 3, size=(200, 2))
     step = 1e-6
@@ -91,7 +98,7 @@ def test_lyapunov_function_decreases_along_the_field():
 def test_random_starts_far_away_converge():
     model = random_model(3, layers=15, seed=5)
     starts = np.random.default_rng(6).uniform(-30, 30, size=(50, 3))
-    final = rollout(model, starts, 0.05, 3000)[:, -1]
+    final = rollout(model, starts, 0.05, 6000)[:, -1]  # 300 s: the gain spirals slowly
     assert np.linalg.norm(final - model.attractor, axis=1).max() < 1e-3
 
 
@@ -105,6 +112,7 @@ def test_conditions_are_checked():
         "knots": model.knots,
         "speeds": model.speeds,
         "smoothing": model.smoothing,
+        "latent_gain": model.latent_gain,
     }
     too_far = model.displacements * (1.0 / 0.9)  # exactly at the invertibility bound
     for name, value in (
@@ -114,6 +122,9 @@ def test_conditions_are_checked():
         ("knots", np.array([0.1, 0.5, 1.0, 3.0])),
         ("smoothing", 0.0),
         ("centers", np.zeros((3, 3))),
+        ("latent_gain", -np.eye(2)),
+        ("latent_gain", np.array([[0.0, 1.0], [-1.0, 0.0]])),  # symmetric part 0
+        ("latent_gain", np.eye(3)),
     ):
         with pytest.raises(InvalidInput):
             DiffeomorphicDS(**{**fields, name: value})
@@ -135,6 +146,17 @@ def test_save_and_load_round_trip(tmp_path: Path):
         DiffeomorphicDS.load(tmp_path / "other.npz")
     with pytest.raises(InvalidInput):
         DiffeomorphicDS.load(tmp_path / "missing.npz")
+
+
+def test_version_1_files_load_with_the_identity_gain(tmp_path: Path):
+    model = dataclasses.replace(random_model(2, layers=4, seed=9), latent_gain=None)
+    np.testing.assert_array_equal(model.latent_gain, np.eye(2))
+    with np.load(model.save(tmp_path / "new.npz")) as archive:
+        entries = {name: archive[name] for name in archive.files if name != "latent_gain"}
+    np.savez(tmp_path / "old.npz", **{**entries, "format_version": np.array(1)})
+    loaded = DiffeomorphicDS.load(tmp_path / "old.npz")
+    points = np.random.default_rng(2).normal(size=(10, 2))
+    np.testing.assert_array_equal(loaded(points), model(points))
 
 
 def test_speed_cap_scales_the_field_without_turning_it():

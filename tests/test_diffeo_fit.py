@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rwoa.ds.demos import box_starts, convergence, load_lasa, nearest_point_error
-from rwoa.ds.diffeo_fit import arc_length_left, fit_diffeomorphic
+from rwoa.ds.diffeo_fit import arc_length_left, fit_diffeomorphic, homotopy_goals
 from rwoa.ds.seds_fit import common_target
 from rwoa.errors import InvalidInput
 
@@ -56,8 +56,39 @@ def test_options_select_the_targets_and_are_checked():
         ("profile_bins", 1),
         ("smallest_widths", (2.0,)),
         ("speed_floor", 0.0),
+        ("homotopy", "spiral"),
+        ("average", "median"),
     ):
         with pytest.raises(InvalidInput, match=name):
             fit_diffeomorphic(shape.trajectories, dt, **{name: value})
     with pytest.raises(InvalidInput, match="trajectories"):
         fit_diffeomorphic([np.zeros((5, 2)), np.ones((5, 2))], dt)
+
+
+def test_polar_homotopy_unwinds_the_curve_about_the_target():
+    """Half a turn inwards (radius 1 -> 0.1, angle 0 -> pi) to its start's ray: halfway,
+    every goal has half its angle and the mean of its two radii (by hand)."""
+    angles = np.linspace(0.0, np.pi, 20)
+    radii = np.linspace(1.0, 0.1, 20)
+    curve = np.stack([radii * np.cos(angles), radii * np.sin(angles)], axis=1)
+    targets = np.stack([np.linspace(1.0, 0.0, 20), np.zeros(20)], axis=1)
+    np.testing.assert_allclose(homotopy_goals(curve, targets, 0.0, "polar"), curve, atol=1e-12)
+    np.testing.assert_allclose(homotopy_goals(curve, targets, 1.0, "polar"), targets, atol=1e-12)
+    half = homotopy_goals(curve, targets, 0.5, "polar")
+    np.testing.assert_allclose(np.linalg.norm(half, axis=1), 0.5 * (radii + targets[:, 0]))
+    np.testing.assert_allclose(np.arctan2(half[:, 1], half[:, 0]), 0.5 * angles, atol=1e-12)
+    linear = homotopy_goals(curve, targets, 0.5, "linear")
+    np.testing.assert_allclose(linear, 0.5 * (curve + targets))
+
+
+def test_polar_homotopy_commutes_with_rotations_in_3d():
+    rng = np.random.default_rng(3)
+    angles = np.linspace(0.0, 2.5, 30)
+    radii = np.linspace(1.0, 0.05, 30)
+    curve = np.stack([radii * np.cos(angles), radii * np.sin(angles), 0.1 * radii], axis=1)
+    targets = curve[:1] * np.linspace(1.0, 0.0, 30)[:, None]
+    rotation, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    for fraction in (0.3, 0.7):
+        goals = homotopy_goals(curve, targets, fraction, "polar")
+        turned = homotopy_goals(curve @ rotation.T, targets @ rotation.T, fraction, "polar")
+        np.testing.assert_allclose(turned, goals @ rotation.T, atol=1e-12)

@@ -12,9 +12,10 @@ Sherman-Morrison's ``I - v_i a_i^T / (1 + a_i . v_i)``. So ``J_phi(x)^-1 w`` nee
 matrix and no inverse of ``phi``: one forward pass stores every ``a_i``, one backward pass
 applies the K rank-one inverses to ``w`` (O(K d)).
 
-The velocity is ``f(x) = J_phi(x)^-1 (-g(r) (phi(x) - y*))`` with ``r = |phi(x) - y*|`` and
-``g(r) = s(r) / sqrt(r^2 + r0^2)``, ``s`` the piecewise-linear speed profile (knots, speeds),
-and the result scaled down to at most ``max_speed`` (a positive factor: the same paths).
+The velocity is ``f(x) = J_phi(x)^-1 (-s(r) A (phi(x) - y*) / sqrt(|A (phi(x) - y*)|^2 + r0^2))``
+with ``r = |phi(x) - y*|``, ``A`` the latent gain (d, d), ``s`` the piecewise-linear speed
+profile (knots, speeds), and the result scaled down to at most ``max_speed`` (a positive
+factor: the same paths).
 """
 
 from __future__ import annotations
@@ -83,6 +84,7 @@ def velocities(
     speeds: np.ndarray,
     smoothing: float,
     max_speed: float,
+    latent_gain: np.ndarray,
     out: np.ndarray,
 ) -> bool:  # pragma: no cover - compiled
     """``out`` (N, d) <- ``f(x)`` at points ``x`` (N, d) (module doc); False (and ``out``
@@ -95,6 +97,7 @@ def velocities(
     layers = centers.shape[0]
     gradients = np.empty(centers.shape)
     y = np.empty(d)
+    w = np.empty(d)
     for n in range(count):
         for j in range(d):
             y[j] = x[n, j]
@@ -104,9 +107,15 @@ def velocities(
             y[j] -= target_image[j]
             squared += y[j] * y[j]
         distance = math.sqrt(squared)
-        gain = np.interp(distance, knots, speeds) / math.sqrt(squared + smoothing * smoothing)
+        pulled = 0.0  # |A y|^2
+        for i in range(d):
+            w[i] = 0.0
+            for j in range(d):
+                w[i] += latent_gain[i, j] * y[j]
+            pulled += w[i] * w[i]
+        gain = np.interp(distance, knots, speeds) / math.sqrt(pulled + smoothing * smoothing)
         for j in range(d):
-            y[j] *= -gain
+            y[j] = -gain * w[j]
         for i in range(layers - 1, -1, -1):
             along = 0.0
             own = 0.0

@@ -35,12 +35,20 @@ def write_model(
 
 
 def read_model(
-    path: str | Path, learner: str, version: int, required: tuple[str, ...], legacy: bool = False
+    path: str | Path,
+    learner: str,
+    version: int | tuple[int, ...],
+    required: tuple[str, ...],
+    legacy: bool = False,
+    optional: tuple[str, ...] = (),
 ) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The ``required`` arrays and the metadata of a file written by :func:`write_model`.
+    """The ``required`` arrays, those of ``optional`` the file has, and the metadata of a
+    file written by :func:`write_model`.
 
-    ``legacy``: accept a file without a ``learner`` entry (written before it existed).
+    ``version``: the format version accepted, or a tuple of them. ``legacy``: accept a file
+    without a ``learner`` entry (written before it existed).
     """
+    versions = (version,) if isinstance(version, int) else tuple(version)
     try:
         archive = np.load(path, allow_pickle=False)
     except (OSError, ValueError) as exc:
@@ -53,7 +61,8 @@ def read_model(
         if missing:
             raise InvalidInput("path", str(path), f"a {learner} model file; missing {missing}")
         found = int(archive["format_version"])
-        if found != version:
-            raise InvalidInput("format_version", found, f"{version}")
-        arrays: dict[str, Any] = {name: archive[name] for name in required}
+        if found not in versions:
+            raise InvalidInput("format_version", found, " or ".join(map(str, versions)))
+        present = (*required, *(name for name in optional if name in archive.files))
+        arrays: dict[str, Any] = {name: archive[name] for name in present}
         return arrays, json.loads(str(archive["metadata"]))

@@ -3,13 +3,16 @@
 Perrin & Schlehuber-Caissier (Systems & Control Letters 96, 2016) learn a diffeomorphism
 ``phi`` of R^d that bends the demonstrations onto straight lines to the target, and use
 
-    f(x) = J_phi(x)^-1 (-g(r) (phi(x) - y*)),   y* = phi(x*),  r = |phi(x) - y*|,
+    f(x) = J_phi(x)^-1 (-g(x) A (phi(x) - y*)),   y* = phi(x*),  r = |phi(x) - y*|,
 
-so that ``y = phi(x)`` obeys ``y_dot = -g(r) (y - y*)``: straight lines to ``y*`` (up to the
-positive factor that caps ``|f|`` at ``max_speed``, which changes the pace, not the paths). Here
-``g(r) = s(r) / sqrt(r^2 + r0^2)`` with ``s > 0`` a piecewise-linear speed profile (the
-demonstrations' speed as a function of the distance left), so ``|y_dot| = s(r)`` away
-from the target and the flow is linear (gain ``s(0) / r0``) near it.
+so that ``y = phi(x)`` obeys ``y_dot = -g A (y - y*)``: with ``A = I`` (Perrin &
+Schlehuber-Caissier) straight lines to ``y*``; with ``A = u u^T + lambda (I - u u^T)``
+(``lambda > 1``, the fit's choice) paths that close in on the ray along ``u`` faster than on
+``y*``, so reproductions from starts beside the matched demonstration are drawn to its path
+(up to the positive factor that caps ``|f|`` at ``max_speed``, which changes the pace, not
+the paths). Here ``g = s(r) / sqrt(|A (y - y*)|^2 + r0^2)`` with ``s > 0`` a piecewise-linear
+speed profile (the demonstrations' speed as a function of the distance left), so
+``|y_dot| = s(r)`` away from the target and the flow is linear (gain ``s(0) A / r0``) near it.
 
 ``phi`` is a composition of K local translations ``psi_i(z) = z + exp(-rho_i^2 |z - c_i|^2)
 v_i`` with ``|v_i| rho_i sqrt(2/e) < 1``. Then ``det(I + v_i grad k_i^T) = 1 + grad k_i . v_i
@@ -19,7 +22,8 @@ function theorem: a proper local diffeomorphism of R^d is a bijection).
 
 Global asymptotic stability by construction: ``V(x) = |phi(x) - y*|^2 / 2`` is positive
 away from ``x*`` (``phi`` is injective), radially unbounded (``|phi(x) - x| <= sum |v_i|``),
-and ``dV/dt = (phi(x) - y*)^T J_phi(x) f(x) = -g(r) r^2 < 0`` for ``x != x*``.
+and ``dV/dt = (phi(x) - y*)^T J_phi(x) f(x) = -g (y - y*)^T A (y - y*) < 0`` for ``x != x*``
+whenever the symmetric part of ``A`` is positive definite (checked on construction).
 
 Evaluation (:mod:`rwoa.ds._diffeo_kernels`) needs no matrix inverse and no inverse of
 ``phi``: the layers' Jacobians are inverted one by one by Sherman-Morrison.
@@ -42,14 +46,14 @@ from rwoa.ds._model_file import read_model, write_model
 from rwoa.errors import InvalidInput
 
 LEARNER = "diffeomorphic"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 GRADIENT_BOUND = math.sqrt(2.0 / math.e)
 """``max_z |grad exp(-rho^2 |z - c|^2)| = rho sqrt(2/e)``, at ``|z - c| = 1 / (rho sqrt 2)``."""
 
 
 @dataclass(frozen=True, eq=False)
 class DiffeomorphicDS:
-    """``f(x) = J_phi(x)^-1 (-g(r) (phi(x) - phi(x*)))`` (module doc), batched over (..., d).
+    """``f(x) = J_phi(x)^-1 (-g A (phi(x) - phi(x*)))`` (module doc), batched over (..., d).
 
     Build one with :func:`rwoa.ds.diffeo_fit.fit_diffeomorphic` or :meth:`load`;
     constructing it checks every condition of the stability argument.
@@ -73,6 +77,9 @@ class DiffeomorphicDS:
     """``|f(x)|`` cap [m/s] > 0: ``f`` is scaled down to it where ``J_phi`` is nearly
     singular (a positive factor: the same paths, the same Lyapunov function; it keeps an
     explicit integrator from overshooting)."""
+    latent_gain: np.ndarray | None = None
+    """``A`` (d, d): the flow in ``phi`` coordinates is ``-g A (y - y*)``; its symmetric part
+    must be positive definite (then ``dV/dt < 0``). ``None``: the identity."""
     metadata: Mapping[str, Any] = field(default_factory=dict)
     """JSON-serializable facts about the fit."""
 
@@ -106,6 +113,14 @@ class DiffeomorphicDS:
         if np.any(speeds <= 0):
             raise InvalidInput("speeds", self.speeds, "values > 0 [m/s]")
         smoothing = positive_scalar("smoothing", self.smoothing)
+        gain = np.eye(d) if self.latent_gain is None else self.latent_gain
+        gain = np.ascontiguousarray(finite_array("latent_gain", gain, (d, d)))
+        if np.linalg.eigvalsh(0.5 * (gain + gain.T)).min() <= 0:
+            raise InvalidInput(
+                "latent_gain",
+                self.latent_gain,
+                "a matrix whose symmetric part is positive definite",
+            )
         max_speed = float(self.max_speed)
         if not max_speed > 0:
             raise InvalidInput("max_speed", self.max_speed, "a speed > 0 [m/s] (inf: no cap)")
@@ -126,6 +141,7 @@ class DiffeomorphicDS:
             ("speeds", speeds),
             ("smoothing", smoothing),
             ("max_speed", max_speed),
+            ("latent_gain", gain),
             ("metadata", MappingProxyType(metadata)),
             ("_rho2", rho2),
             ("_target_image", target_image),
@@ -178,6 +194,7 @@ class DiffeomorphicDS:
             self.speeds,
             self.smoothing,
             self.max_speed,
+            self.latent_gain,
             out,
         )
         if not finite:
@@ -191,8 +208,11 @@ class DiffeomorphicDS:
 
     @classmethod
     def load(cls, path: str | Path) -> DiffeomorphicDS:
-        """Read a model written by :meth:`save`; checks the stability conditions again."""
-        arrays, metadata = read_model(path, LEARNER, FORMAT_VERSION, _STORED)
+        """Read a model written by :meth:`save` (version 1 files, without ``latent_gain``,
+        read with ``A = I``); checks the stability conditions again."""
+        arrays, metadata = read_model(
+            path, LEARNER, (1, FORMAT_VERSION), _STORED[:-1], optional=_STORED[-1:]
+        )
         return cls(**arrays, metadata=metadata)
 
 
@@ -205,6 +225,7 @@ _STORED = (
     "speeds",
     "smoothing",
     "max_speed",
+    "latent_gain",  # since format version 2
 )
 
 

@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 
 from rwoa._validate import positive_scalar
-from rwoa.ds.demos import nearest_point_error
+from rwoa.ds.demos import rollout
 from rwoa.ds.diffeo import GRADIENT_BOUND, DiffeomorphicDS
 from rwoa.ds.seds_fit import common_target, trajectory_list
 from rwoa.errors import InvalidInput
@@ -132,6 +132,28 @@ def _speed_profile(
     return np.append(knots, 2.0 * largest), np.append(profile, mean_speed)
 
 
+AVERAGES = ("index", "arc")
+
+
+def mean_demonstration(trajectories: Sequence[np.ndarray], kind: str) -> np.ndarray:
+    """The mean (T, d) of ``trajectories`` (each (T_i, d)), ``T`` the shortest length.
+
+    ``"index"``: each resampled to ``T`` samples evenly in time (sample index);
+    ``"arc"``: evenly in its arc length (a mean of shapes, whatever their timing).
+    """
+    length = min(len(a) for a in trajectories)
+    if kind == "index":
+        picked = [a[np.linspace(0, len(a) - 1, length).round().astype(int)] for a in trajectories]
+        return np.mean(picked, axis=0)
+    resampled = []
+    for a in trajectories:
+        left = arc_length_left(a)
+        done = left[0] - left  # (T_i,): arc length from the start
+        wanted = np.linspace(0.0, done[-1], length)
+        resampled.append(np.stack([np.interp(wanted, done, a[:, j]) for j in range(a.shape[1])], 1))
+    return np.mean(resampled, axis=0)
+
+
 def _straight_targets(curve: np.ndarray, count: int, chord: bool) -> tuple[np.ndarray, np.ndarray]:
     """``count`` samples (N, d) of ``curve`` (T, d, ending near 0) spread in arc length, and
     their targets (N, d) on a straight segment to 0 (module doc, step 2)."""
@@ -143,6 +165,7 @@ def _straight_targets(curve: np.ndarray, count: int, chord: bool) -> tuple[np.nd
 
 
 TARGETS = ("best", "chord", "arc")
+HOMOTOPIES = ("polar", "linear")
 
 
 def fit_diffeomorphic(
@@ -150,13 +173,13 @@ def fit_diffeomorphic(
     dt: float,
     *,
     targets: str = "best",
-    max_layers: int = 1000,
+    max_layers: int = 800,
     stages: int = 5,
     samples_per_trajectory: int = 150,
     step_fraction: float = 0.5,
     safety: float = 0.5,
     tolerance: float = 0.001,
-    smallest_widths: tuple[float, ...] = (0.02, 0.1),
+    smallest_widths: tuple[float, ...] = (0.1, 0.2, 0.3),
     largest_width: float = 1.0,
     n_widths: int = 16,
     profile_bins: int = 25,
@@ -164,6 +187,9 @@ def fit_diffeomorphic(
     smoothing: float = 0.02,
     speed_cap: float = 3.0,
     target_tolerance: float = 0.05,
+    homotopy: str = "polar",
+    average: str = "index",
+    cross_gains: tuple[float, ...] = (1.0, 2.0, 3.0),
 ) -> DiffeomorphicDS:
     """Learn a globally stable DS from demonstrations by diffeomorphic matching.
 
@@ -195,12 +221,28 @@ def fit_diffeomorphic(
         speed_cap: ``max_speed``, as a multiple of the demonstrations' largest speed.
         target_tolerance: how far, relative to the extent, the end points may lie from
             their mean.
+        homotopy: how the stages' goals go from the curve to the segment
+            (:func:`homotopy_goals`): ``"polar"`` (unwinding about the target) or
+            ``"linear"``.
+        average: how the demonstrations are averaged into the curve matched
+            (:func:`mean_demonstration`): ``"index"`` (by time) or ``"arc"``.
+        cross_gains: lambda of the latent gain ``A = P + lambda (I - P)``, ``P`` the
+            projection onto the ray that the mean demonstration's start maps to: paths in
+            ``phi`` coordinates close in on that ray ``lambda`` times faster than on the
+            target (1: straight lines). Each is a candidate (with every target and width).
 
     Returns:
         The fitted :class:`DiffeomorphicDS`; ``metadata`` holds the fit's figures.
     """
     if targets not in TARGETS:
         raise InvalidInput("targets", targets, f"one of {TARGETS}")
+    if homotopy not in HOMOTOPIES:
+        raise InvalidInput("homotopy", homotopy, f"one of {HOMOTOPIES}")
+    if average not in AVERAGES:
+        raise InvalidInput("average", average, f"one of {AVERAGES}")
+    gains = [positive_scalar("cross_gains", gain) for gain in np.atleast_1d(cross_gains)]
+    if not gains:
+        raise InvalidInput("cross_gains", cross_gains, "one gain > 0 or more")
     dt = positive_scalar("dt", dt)
     arrays = trajectory_list("trajectories", trajectories)
     attractor, extent = common_target(arrays, target_tolerance)
@@ -224,12 +266,10 @@ def fit_diffeomorphic(
         step_fraction=step_fraction,
         safety=_fraction("safety", safety),
         tolerance=positive_scalar("tolerance", tolerance),
+        homotopy=homotopy,
     )
     normalized = [(a - attractor) / extent for a in arrays]
-    length = min(len(a) for a in normalized)
-    mean = np.mean(
-        [a[np.linspace(0, len(a) - 1, length).round().astype(int)] for a in normalized], axis=0
-    )  # (T, d): the mean demonstration, resampled by index
+    mean = mean_demonstration(normalized, average)  # (T, d)
     if np.linalg.norm(mean[0]) == 0.0 or arc_length_left(mean)[0] == 0.0:
         raise InvalidInput("trajectories", "a mean demonstration starting at its end", "motions")
     speed_floor = _fraction("speed_floor", speed_floor)
@@ -269,29 +309,49 @@ def fit_diffeomorphic(
             "initial_matching_error": float(np.mean(np.linalg.norm(goal - points, axis=1))),
             "final_matching_error": float(np.mean(np.linalg.norm(goal - layers.matched, axis=1))),
             "safety": settings.safety,
+            "homotopy": homotopy,
         }
-        model = DiffeomorphicDS(
-            attractor=attractor,
-            centers=shape_only.centers,
-            displacements=shape_only.displacements,
-            widths=shape_only.widths,
-            knots=knots,
-            speeds=speeds,
-            smoothing=smoothing * extent,
-            max_speed=cap * top_speed,
-            metadata=metadata,
-        )
-        candidates.append(model)
+        start_image = shape_only.transform(attractor + extent * mean[0])
+        ray = start_image - shape_only.transform(attractor)
+        ray = np.outer(ray, ray) / (ray @ ray)  # (d, d): the projection onto the ray
+        for cross in gains:
+            model = DiffeomorphicDS(
+                attractor=attractor,
+                centers=shape_only.centers,
+                displacements=shape_only.displacements,
+                widths=shape_only.widths,
+                knots=knots,
+                speeds=speeds,
+                smoothing=smoothing * extent,
+                max_speed=cap * top_speed,
+                latent_gain=ray + cross * (np.eye(ray.shape[0]) - ray),
+                metadata={**metadata, "cross_gain": cross},
+            )
+            candidates.append(model)
     if len(candidates) == 1:
         return candidates[0]
-    # chosen on reproductions at twice the step for 1.5 times the duration (cheaper)
-    errors = [
-        float(nearest_point_error(m, arrays, [2 * dt] * len(arrays), 0.75).mean() / extent)
-        for m in candidates
-    ]
+    errors = [_selection_error(m, arrays, 2.0 * dt) / extent for m in candidates]
     best = candidates[int(np.argmin(errors))]
-    metadata = {**best.metadata, "candidate_errors": errors}
-    return dataclasses.replace(best, metadata=metadata)
+    tried = [
+        {key: m.metadata[key] for key in ("targets", "smallest_width", "cross_gain")}
+        | {"error": error}
+        for m, error in zip(candidates, errors, strict=True)
+    ]
+    return dataclasses.replace(best, metadata={**best.metadata, "candidates": tried})
+
+
+def _selection_error(model: DiffeomorphicDS, arrays: list[np.ndarray], step: float) -> float:
+    """The mean nearest-point error [m] (:func:`rwoa.ds.demos.nearest_point_error`) of the
+    reproductions of ``arrays`` (each (T_i, d)), all integrated at once with RK4 at ``step``
+    [s] for 0.75 times the longest one's samples (1.5 times the duration at twice the step:
+    cheaper, for choosing among candidates)."""
+    starts = np.stack([a[0] for a in arrays])  # (n, d)
+    paths = rollout(model, starts, step, int(np.ceil(0.75 * max(len(a) for a in arrays))))
+    errors = [
+        np.linalg.norm(a[:, None, :] - path[None, :, :], axis=-1).min(axis=1).mean()
+        for a, path in zip(arrays, paths, strict=True)
+    ]
+    return float(np.mean(errors))
 
 
 class MatchSettings(NamedTuple):
@@ -303,6 +363,40 @@ class MatchSettings(NamedTuple):
     step_fraction: float
     safety: float
     tolerance: float  # normalized units
+    homotopy: str
+
+
+def _rotation_plane(points: np.ndarray) -> np.ndarray:
+    """An orthonormal basis (2, d) of the plane of ``points`` (N, d) through 0: their two
+    principal directions (d >= 2)."""
+    _, _, directions = np.linalg.svd(points, full_matrices=False)  # (min(N, d), d)
+    return directions[:2]
+
+
+def homotopy_goals(
+    points: np.ndarray, targets: np.ndarray, fraction: float, kind: str
+) -> np.ndarray:
+    """Goals (N, d) a ``fraction`` in [0, 1] of the way from ``points`` (N, d, a curve
+    ending near 0, in order) to their ``targets`` (N, d, on the ray of ``points[0]``).
+
+    ``"linear"``: ``points + fraction (targets - points)``. ``"polar"``: in the curve's
+    plane (its two principal directions) the angle about 0, unwrapped along the curve, and
+    the distance to 0 are interpolated (the part out of the plane linearly), so a curve
+    that winds about the target is unwound like a spring instead of folded across it.
+    """
+    if kind == "linear" or points.shape[1] < 2:
+        return points + fraction * (targets - points)
+    basis = _rotation_plane(points)  # (2, d)
+    planar, planar_targets = points @ basis.T, targets @ basis.T  # (N, 2)
+    rest = points - planar @ basis  # (N, d): out of the plane
+    rest_targets = targets - planar_targets @ basis
+    angles = np.unwrap(np.arctan2(planar[:, 1], planar[:, 0]))  # (N,)
+    # the targets lie on the start's ray: their angle is the start's, unwrapped
+    angle = angles + fraction * (angles[0] - angles)
+    radii = np.linalg.norm(planar, axis=1)
+    radius = radii + fraction * (np.linalg.norm(planar_targets, axis=1) - radii)
+    in_plane = np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1) @ basis
+    return in_plane + rest + fraction * (rest_targets - rest)
 
 
 def _match_in_stages(
@@ -313,7 +407,7 @@ def _match_in_stages(
     points, targets = _straight_targets(mean, settings.samples, chord)
     parts, current = [], points
     for stage in range(1, settings.stages + 1):
-        goal = points + stage / settings.stages * (targets - points)
+        goal = homotopy_goals(points, targets, stage / settings.stages, settings.homotopy)
         part = _match(
             current,
             goal,
@@ -334,4 +428,12 @@ def _match_in_stages(
     return layers, points, targets
 
 
-__all__ = ["TARGETS", "arc_length_left", "fit_diffeomorphic"]
+__all__ = [
+    "AVERAGES",
+    "HOMOTOPIES",
+    "TARGETS",
+    "arc_length_left",
+    "fit_diffeomorphic",
+    "homotopy_goals",
+    "mean_demonstration",
+]

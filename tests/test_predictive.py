@@ -180,3 +180,134 @@ def test_closed_loop_suite_scenario_that_the_paper_method_fails(panda):
     assert results["rwoa"]["collision"]
     assert not results["predictive"]["collision"]
     assert results["predictive"]["reached"]
+
+
+def test_all_horizons_in_one_call_match_one_call_per_horizon(panda):
+    """``near_pairs_ahead`` (one compiled call for every horizon) finds the same pairs
+    as ``near_pairs`` horizon by horizon, with the obstacle index counted over the
+    stacked rows."""
+    from rwoa.control.avoidance.prediction import MovedStack, near_pairs, near_pairs_ahead
+
+    obstacles = [
+        rwoa.Obstacle(center=[0.6, 0.1, 0.5], axes=[0.1, 0.05, 0.08], linear_velocity=[-1, 0, 0]),
+        rwoa.Obstacle(center=[0.2, -0.5, 0.6], axes=[0.06] * 3, linear_velocity=[0, 0.8, 0],
+                      angular_velocity=[0, 0, 2.0], powers=[1, 2, 2]),
+    ]  # fmt: skip
+    rows = obstacle_rows(obstacles)
+    horizons = np.array([0.1, 0.3, 0.6])
+    stacked, _ = stacked_rows(rows, horizons, np.ones(2))
+    dq = np.array([0.3, -0.2, 0.1, 0.4, 0.0, -0.3, 0.2])
+    qs = Q_READY + np.outer(horizons, dq)
+    batch = near_pairs_ahead(panda, qs, obstacles, stacked, 0.3, MovedStack())
+    assert batch.distance.shape[0] > 0
+    assert set(batch.obstacle.tolist()) > {0, 1} or len(set(batch.obstacle.tolist())) > 2
+    for h in range(3):
+        one = near_pairs(panda, qs[h], obstacles, stacked[2 * h : 2 * h + 2], 0.3, MovedStack())
+        mine = (batch.obstacle >= 2 * h) & (batch.obstacle < 2 * h + 2)
+        np.testing.assert_array_equal(batch.obstacle[mine] - 2 * h, one.obstacle)
+        np.testing.assert_array_equal(batch.shape[mine], one.shape)
+        np.testing.assert_allclose(batch.distance[mine], one.distance, atol=1e-12)
+        np.testing.assert_allclose(batch.jacobian[mine], one.jacobian, atol=1e-12)
+
+
+def test_compiled_self_and_floor_rows_match_pinocchio(panda):
+    """The capsules placed by the compiled kinematics give the rows of pinocchio's."""
+    capsules = SelfAndFloor(panda)
+    rng = np.random.default_rng(5)
+    compiled = panda._compiled
+    for _ in range(20):
+        q = rng.uniform(panda.q_lower, panda.q_upper)
+        fast = capsules.rows(q, 0.5)
+        try:
+            panda._compiled = None
+            slow = capsules.rows(q, 0.5)
+        finally:
+            panda._compiled = compiled
+        np.testing.assert_allclose(fast[0], slow[0], atol=1e-12)
+        np.testing.assert_allclose(fast[1], slow[1], atol=1e-12)
+        assert fast[2] == pytest.approx(slow[2], abs=1e-12)
+
+
+def test_posture_term_moves_only_the_self_motion(panda):
+    """The posture term weighs the null space only: a large posture weight changes the
+    joint velocity, not the EE velocity."""
+    from rwoa.control.avoidance._predictive_kernels import objective
+
+    jacobian = panda.ee_jacobian(Q_READY)
+    x_dot = np.array([0.1, -0.05, 0.08, 0.0, 0.1, 0.0])
+    posture = np.array([0.5, 0.0, -0.5, 0.3, 0.0, 0.0, 0.2])
+    solved = {}
+    for weight in (0.0, 1.0):
+        hessian, gradient = objective(
+            jacobian, x_dot, 1.0, posture, weight, np.zeros(7), 0.0, 1e-9, np.zeros(7), 0.0
+        )
+        solved[weight] = np.linalg.solve(hessian, -gradient)
+    # (N is damped by 1e-6: the EE velocity moves by < 0.1 % of it)
+    np.testing.assert_allclose(jacobian @ solved[1.0], jacobian @ solved[0.0], atol=2e-4)
+    np.testing.assert_allclose(jacobian @ solved[0.0], x_dot, atol=1e-6)
+    assert np.linalg.norm(solved[1.0] - solved[0.0]) > 0.05
+
+
+def test_catch_up_speeds_the_return_along_the_same_field_lines(panda):
+    """After the EE is pushed 0.2 m off, ``catch_up`` scales the DS velocity by up to its
+    factor (same direction); without a detour the task velocity is the DS's."""
+    from rwoa.control.avoidance.nullspace import TaskOnly
+    from rwoa.control.controller import WholeBodyController
+
+    target = panda.ee_position(Q_READY) + np.array([0.0, 0.2, 0.0])
+    ds = rwoa.LinearDS(target, gain=1.5)
+    controller = WholeBodyController(
+        panda, ds, TaskOnly(), modulate=False, safety=False, measured_reference=True, catch_up=3.0
+    )
+    q = Q_READY.copy()
+    controller.step(q, 0.0, [], 0.01)  # the nominal starts at the EE
+    np.testing.assert_allclose(
+        controller.last.task_velocity[:3], ds(panda.ee_position(q)), atol=1e-12
+    )
+    for k in range(1, 100):  # the nominal goes on; the arm is held
+        controller.step(q, k * 0.01, [], 0.01)
+    wanted = ds(panda.ee_position(q))
+    got = controller.last.task_velocity[:3]
+    assert np.linalg.norm(np.cross(got, wanted)) < 1e-9 * np.linalg.norm(wanted) ** 2
+    assert np.linalg.norm(got) == pytest.approx(3.0 * np.linalg.norm(wanted), rel=1e-9)
+    with pytest.raises(InvalidInput, match="catch_up"):
+        WholeBodyController(panda, ds, TaskOnly(), modulate=False, safety=False, catch_up=0.5)
+
+
+def test_reconfiguration_reaches_from_a_stretched_elbow_and_spares_free_tracking(panda):
+    """From an arm stretched to its elbow limit (a singularity) with the target back
+    toward the shoulder, the task alone stalls; the reconfiguration term (toward the IK
+    posture of the goal) reaches it. While the DS is tracked it changes the EE
+    velocity by < 0.5 % of the DS velocity."""
+    from rwoa.methods import register_method, unregister_method
+
+    stretched = Q_READY.copy()
+    stretched[3] = -0.09  # the elbow straight, 2 cm inside its limit
+    target = panda.ee_position(Q_READY)  # closer to the shoulder: the elbow must bend
+    errors = {}
+    for weight in (0.0, 0.05):
+        name = f"predictive_test_{int(weight * 100)}"
+        register_method(
+            name, lambda w=weight: Predictive(PredictiveParams(reconfigure_weight=w,
+                                                               limit_margin=0.02)),
+            modulate=False, safety=False, measured_reference=True, catch_up=3.0,
+        )  # fmt: skip
+        try:
+            controller = make_controller(name, panda, rwoa.LinearDS(target, gain=1.5))
+            controller.step(Q_READY, 0.0, [], 0.01)  # the goal posture is solved from here
+            q = stretched.copy()  # then an evasion has stretched the arm
+            for k in range(1, 400):
+                q = q + controller.step(q, k * 0.01, [], 0.01) * 0.01
+            errors[weight] = float(np.linalg.norm(panda.ee_position(q) - target))
+            free = make_controller(name, panda, rwoa.LinearDS(
+                panda.ee_position(Q_READY) + np.array([0.05, 0.1, -0.05]), gain=1.5))  # fmt: skip
+            q = Q_READY.copy()
+            for k in range(20):
+                dq = free.step(q, k * 0.01, [], 0.01)
+                q = q + dq * 0.01
+            errors[f"v{weight}"] = panda.ee_jacobian(q)[:3] @ dq
+        finally:
+            unregister_method(name)
+    assert errors[0.05] < 0.01 < errors[0.0]
+    speed = np.linalg.norm(errors["v0.0"])
+    assert np.linalg.norm(errors["v0.05"] - errors["v0.0"]) < 5e-3 * speed

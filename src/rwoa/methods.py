@@ -10,6 +10,7 @@ method gives the strategy factory itself (:func:`register_method`).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -36,6 +37,8 @@ class Method:
     """Whether the task velocity is computed at the measured EE position each step
     instead of at the integrated reference ``xi_d`` of Eq 2 (for strategies that may
     leave the DS path: the DS then resumes from where the EE is)."""
+    catch_up: float = 1.0
+    """Most pace factor of the DS after a detour (``WholeBodyController.catch_up``; 1: off)."""
 
 
 _AVOIDANCE = "rwoa.control.avoidance"
@@ -53,7 +56,7 @@ _BUILT_IN = (
     Method("predictive", f"{_AVOIDANCE}.predictive:Predictive", False, False,
            "a QP over joint velocities: the DS as its objective, predicted distances of "
            "every near pair, self and floor as rows; joint position, velocity and "
-           "acceleration limits", measured_reference=True),
+           "acceleration limits", measured_reference=True, catch_up=3.0),
 )  # fmt: skip
 
 PAPER_METHODS = ("none", "ds", "rwoa")
@@ -88,11 +91,12 @@ def register_method(
     safety: bool,
     summary: str = "",
     measured_reference: bool = False,
+    catch_up: float = 1.0,
 ) -> Method:
     """Register a user's method: ``make_controller(name, ...)`` then builds a controller
-    with ``strategy()`` (an ``rwoa.control.AvoidanceStrategy``); ``measured_reference``:
-    see :attr:`Method.measured_reference`. A built-in name cannot
-    be replaced; registering a user's name again replaces it."""
+    with ``strategy()`` (an ``rwoa.control.AvoidanceStrategy``); ``measured_reference``
+    and ``catch_up``: see :attr:`Method.measured_reference`, :attr:`Method.catch_up`. A
+    built-in name cannot be replaced; registering a user's name again replaces it."""
     if not isinstance(name, str) or not name.isidentifier():
         raise InvalidInput("name", name, "a method name (letters, digits, underscores)")
     if name in {m.name for m in _BUILT_IN}:
@@ -101,7 +105,12 @@ def register_method(
         )
     if not callable(strategy):
         raise InvalidInput("strategy", strategy, "a zero-argument factory of a strategy")
-    entry = Method(name, strategy, bool(modulate), bool(safety), summary, bool(measured_reference))
+    if not (isinstance(catch_up, int | float) and math.isfinite(catch_up) and 1 <= catch_up <= 10):
+        raise InvalidInput("catch_up", catch_up, "a number in [1, 10]")
+    entry = Method(
+        name, strategy, bool(modulate), bool(safety), summary, bool(measured_reference),
+        float(catch_up),
+    )  # fmt: skip
     _REGISTRY[name] = entry
     return entry
 

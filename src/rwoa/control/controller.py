@@ -95,6 +95,7 @@ class WholeBodyController:
         target_orientation: np.ndarray | None = None,
         name: str = "custom",
         measured_reference: bool = False,
+        catch_up: float = 1.0,
     ):
         if not callable(ds) or not hasattr(ds, "attractor"):
             raise InvalidInput("ds", ds, "a DynamicalSystem: callable with an attractor")
@@ -113,12 +114,23 @@ class WholeBodyController:
         self.measured_reference = bool(measured_reference)
         """Whether each step computes the task velocity at the measured EE position
         (the reference is re-anchored there) instead of at the integrated xi_d."""
+        if not (
+            isinstance(catch_up, int | float) and math.isfinite(catch_up) and 1 <= catch_up <= 10
+        ):
+            raise InvalidInput("catch_up", catch_up, "a number in [1, 10]")
+        self.catch_up = float(catch_up)
+        """Most pace factor sigma of the DS after a detour (1: off). A nominal EE point
+        follows the DS alone from the first step; while the EE is farther from the
+        attractor than it (r > r_nom), the task velocity (linear and angular) is scaled by
+        ``sigma = min(catch_up, r / r_nom)`` (the linear part at most ``max_ee_speed``):
+        the same field lines at a faster pace, so the DS's convergence is kept."""
         self.name = name
         self.target_rotation = (
             None
             if target_orientation is None
             else np.array(as_rotation_matrix(target_orientation), dtype=float, order="C")
         )
+        self._set_goal = getattr(strategy, "set_goal", None)  # a strategy that plans to it
         self._q_shape = (robot.dof,)
         self._distances_of: ControllerParams | None = None  # params _distances was made for
         self.last: StepInfo | None = None
@@ -131,6 +143,7 @@ class WholeBodyController:
         self.goal_rotation: np.ndarray | None = self.target_rotation
         """R_goal (3, 3): ``target_orientation``, else the EE's at the first step."""
         self.last = None
+        self._nominal: np.ndarray | None = None  # the undisturbed DS's EE point (catch_up)
         strategy_reset = getattr(self.strategy, "reset", None)
         if callable(strategy_reset):  # a strategy with a state of its own
             strategy_reset()
@@ -215,6 +228,8 @@ class WholeBodyController:
         goal_rotation = self.goal_rotation  # kept only if the step succeeds
         if goal_rotation is None:
             goal_rotation = ee_rotation.copy()
+        if self._set_goal is not None:  # the strategy's optional goal hook
+            self._set_goal(self.ds.attractor, goal_rotation)
         # the reference xi_d: integrated by the kernel from the last step's output (Eq 2:
         # the same arithmetic as ``self.reference``, without a numpy call per step)
         previous, step_scale = self._vectors, self._step_scale
@@ -257,6 +272,8 @@ class WholeBodyController:
             vectors,
         )
         x_dot = vectors[task.TASK_VELOCITY : task.TASK_VELOCITY + 6]
+        if self.catch_up > 1.0:
+            self._catch_up(ee_position, x_dot, dt)
         dq, saturated, scale, body, delta_h, delta_v, v0, damping = self.strategy.command(
             robot, p, state, q, dt, obstacles, rows, x_dot
         )  # a Command
@@ -285,6 +302,29 @@ class WholeBodyController:
             ),
         )
         return dq
+
+    def _catch_up(self, ee_position: np.ndarray, x_dot: np.ndarray, dt: float) -> None:
+        """Scale the task velocity ``x_dot`` (6,) in place by the pace factor of
+        :attr:`catch_up`, and move the nominal point on by one step of the DS."""
+        ds, cap = self.ds, self.params.max_ee_speed
+        nominal = self._nominal
+        if nominal is None:
+            self._nominal = ee_position.copy()
+            return
+        attractor = np.asarray(ds.attractor, dtype=float)
+        r_nominal = math.dist(nominal.tolist(), attractor.tolist())
+        r = math.dist(ee_position.tolist(), attractor.tolist())
+        speed = math.sqrt(float(x_dot[0] ** 2 + x_dot[1] ** 2 + x_dot[2] ** 2))
+        sigma = min(self.catch_up, r / max(r_nominal, 1e-3))
+        if cap > 0 and speed > 0:
+            sigma = min(sigma, cap / speed)
+        if sigma > 1.0:
+            x_dot *= sigma  # the orientation too: it drifts while the EE is off its path
+        f = _ds_velocity(ds, nominal)
+        f_speed = math.sqrt(float(f @ f))
+        if cap > 0 and f_speed > cap:
+            f *= cap / f_speed
+        self._nominal = nominal + f * dt
 
 
 def _check_finite(dq: np.ndarray, vectors: np.ndarray, scale: float, rows: np.ndarray) -> None:
@@ -373,4 +413,5 @@ def make_controller(
         target_orientation=target_orientation,
         name=name,
         measured_reference=entry.measured_reference,
+        catch_up=entry.catch_up,
     )

@@ -461,4 +461,42 @@ def evaluate_pairs(
     return out, pairs[:found]
 
 
+@_jit
+def evaluate_pairs_ahead(
+    qs: np.ndarray, joints: np.ndarray, joint_info: np.ndarray, ee: np.ndarray,
+    ee_joint: int, shapes: np.ndarray, groups: np.ndarray, members: np.ndarray,
+    vertices: np.ndarray, graph: np.ndarray, rows: np.ndarray, obstacle_mesh: np.ndarray,
+    obstacle_vertices: np.ndarray, obstacle_graph: np.ndarray, influence: float,
+    exact: np.ndarray,
+):  # pragma: no cover - compiled  # fmt: skip
+    """:func:`evaluate_pairs` at each of the H joint vectors ``qs`` (H, n) for its block
+    of ``rows`` (H N, ROW_SIZE; block h is rows h N .. h N + N - 1), in one call.
+
+    Returns ``(status, pairs)``: the pairs of every block, concatenated, each pair's
+    obstacle index counted over all the rows (``h N + k``); or the first block's status
+    other than ``FOUND`` and no pairs (the caller then evaluates block by block, with
+    the exact answer of a deep contact).
+    """
+    blocks, n = qs.shape[0], qs.shape[1]
+    count = rows.shape[0] // blocks
+    pairs = np.empty((rows.shape[0] * shapes.shape[0], PAIR_COLUMNS + 3 * n))
+    found = 0
+    column = 3 * SCALARS + OBSTACLE
+    for h in range(blocks):
+        first, last = h * count, (h + 1) * count
+        out, near = evaluate_pairs(
+            np.ascontiguousarray(qs[h]), joints, joint_info, ee, ee_joint, shapes, groups,
+            members, vertices, graph, np.ascontiguousarray(rows[first:last]),
+            np.ascontiguousarray(obstacle_mesh[first:last]), obstacle_vertices, obstacle_graph,
+            influence, exact,
+        )  # fmt: skip
+        if out[OUT_STATUS, 0] != FOUND:
+            return out[OUT_STATUS, 0], pairs[:0]
+        for p in range(near.shape[0]):
+            pairs[found] = near[p]
+            pairs[found, column] += h * count
+            found += 1
+    return FOUND, pairs[:found]
+
+
 drop_stale_cache(__file__, evaluate, (_layout, _kernel_layout, _gjk, _kinematics))

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from rwoa import _layout
-from rwoa._layout import ANGULAR_VELOCITY, CENTER, LINEAR_VELOCITY, ROTATION
+from rwoa._layout import ANGULAR_VELOCITY, CENTER, LINEAR_VELOCITY, ROTATION, TRUE_AXES
 from rwoa._numba import drop_stale_cache, jit
 
 INFINITY = 1e30
@@ -43,6 +43,23 @@ def joint_bounds(
         lo[i] = low
         hi[i] = high
     return lo, hi
+
+
+@jit
+def obstacle_speeds(rows: np.ndarray) -> tuple[np.ndarray, float]:  # pragma: no cover
+    """Each obstacle's speed (N,) [m/s], and an upper bound [m/s] of any obstacle surface
+    point's speed: ``max |v| + |w| a_max`` (0 without obstacles)."""
+    count = rows.shape[0]
+    speed = np.empty(count)
+    fastest = 0.0
+    for k in range(count):
+        v = rows[k, LINEAR_VELOCITY : LINEAR_VELOCITY + 3]
+        w = rows[k, ANGULAR_VELOCITY : ANGULAR_VELOCITY + 3]
+        a = rows[k, TRUE_AXES : TRUE_AXES + 3]
+        speed[k] = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        spin = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+        fastest = max(fastest, speed[k] + spin * max(a[0], a[1], a[2]))
+    return speed, fastest
 
 
 @jit
@@ -151,18 +168,29 @@ def predicted_rows(
 def objective(
     jacobian: np.ndarray, x_dot: np.ndarray, orientation_weight: float,
     posture: np.ndarray, posture_weight: float, dq_prev: np.ndarray,
-    smoothing_weight: float,
+    smoothing_weight: float, damping: float, reconfigure: np.ndarray,
+    reconfigure_weight: float,
 ) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled  # fmt: skip
-    """``(H, g)`` of ``|W (J dq - x_dot)|^2 + lambda_p |dq - N posture|^2 + lambda_s |dq -
-    dq_prev|^2`` (halved), with ``N`` the null-space projector of J (damped 1e-6)."""
+    """``(H, g)`` of ``|W (J dq - x_dot)|^2 + lambda_p |N (dq - posture)|^2 + lambda_s
+    |dq - dq_prev|^2 + lambda_d |dq|^2 + lambda_r |dq - reconfigure|^2`` (halved), with
+    ``N`` the null-space projector of J (damped 1e-6): the posture term weighs only the
+    self-motion, so it does not damp the task; ``lambda_d`` does, a little, as damped
+    least squares near singularities; ``lambda_r`` pulls every joint toward the goal
+    posture (``reconfigure`` [rad/s])."""
     n = jacobian.shape[1]
     w = np.ones(6)
     w[3:] = orientation_weight * orientation_weight
     weighted = jacobian.T * w  # (n, 6)
-    hessian = weighted @ jacobian + (posture_weight + smoothing_weight) * np.eye(n)
-    jjt = jacobian @ jacobian.T + 1e-12 * np.eye(6)
-    null_posture = posture - jacobian.T @ np.linalg.solve(jjt, jacobian @ posture)
-    gradient = -(weighted @ x_dot + posture_weight * null_posture + smoothing_weight * dq_prev)
+    jjt = jacobian @ jacobian.T + 1e-6 * np.eye(6)
+    null = np.eye(n) - jacobian.T @ np.linalg.solve(jjt, jacobian)  # (n, n), N^T N = N
+    isotropic = smoothing_weight + damping + reconfigure_weight
+    hessian = weighted @ jacobian + posture_weight * null + isotropic * np.eye(n)
+    gradient = -(
+        weighted @ x_dot
+        + posture_weight * (null @ posture)
+        + smoothing_weight * dq_prev
+        + reconfigure_weight * reconfigure
+    )
     return hessian, gradient
 
 

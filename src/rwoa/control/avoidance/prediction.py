@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from rwoa._layout import ANGULAR_VELOCITY, CENTER, LINEAR_VELOCITY, ROTATION, TRUE_AXES
+from rwoa._layout import ANGULAR_VELOCITY, CENTER, LINEAR_VELOCITY, ROTATION
 from rwoa.obstacles import Obstacle
 
 if TYPE_CHECKING:
@@ -114,6 +114,47 @@ def near_pairs(
     out, near = compiled._answered(_compiled.evaluate_pairs, q, shapes, influence, rows)
     if out.item(L.OUT_STATUS, 0) != L.FOUND or near.shape[0] == 0:
         return _no_pairs(n)
+    return _as_pairs(near, n)
+
+
+def near_pairs_ahead(
+    robot: RobotModel,
+    qs: np.ndarray,
+    obstacles: Sequence[Obstacle],
+    rows: np.ndarray,
+    influence: float,
+    moved: MovedStack,
+) -> Pairs:
+    """:func:`near_pairs` for H extrapolated copies of the N ``obstacles`` (``rows``
+    (H N, ROW_SIZE), copy-major), copy h with the arm at ``qs[h]`` (H, n); each pair's
+    ``obstacle`` counts over all the rows (``h N + k``). One compiled call for all
+    copies; copy by copy where one needs coal's answer (a deep contact) or the robot has
+    no compiled evaluator."""
+    count = len(obstacles)
+    compiled = robot._compiled
+    if compiled is not None and rows.shape[0]:
+        from rwoa.robot import _compiled, _evaluator
+        from rwoa.robot import _kernel_layout as L
+
+        shapes = moved.shapes(obstacles, rows.shape[0] // count, rows)
+        inputs = compiled._inputs(shapes, rows)
+        status, near = _compiled.evaluate_pairs_ahead(
+            qs, *compiled.tables, *inputs, influence, _evaluator._NO_EXACT
+        )
+        if status == L.FOUND:
+            return _as_pairs(near, robot.dof) if near.shape[0] else _no_pairs(robot.dof)
+    parts = []
+    for h in range(qs.shape[0]):
+        block = np.ascontiguousarray(rows[h * count : (h + 1) * count])
+        found = near_pairs(robot, qs[h], obstacles, block, influence, moved)
+        parts.append(found._replace(obstacle=found.obstacle + h * count))
+    return Pairs(*(np.concatenate(column) for column in zip(*parts, strict=True)))
+
+
+def _as_pairs(near: np.ndarray, n: int) -> Pairs:
+    """The :class:`Pairs` of the compiled pair rows ``near`` (P, PAIR_COLUMNS + 3 n)."""
+    from rwoa.robot import _kernel_layout as L
+
     scalars = 3 * L.SCALARS
     return Pairs(
         near[:, scalars + L.DISTANCE],
@@ -160,14 +201,3 @@ def _pairs_from_states(
         np.array([p.obstacle_index for p in found], dtype=np.int64),
         np.array([p.jacobian for p in found]),
     )
-
-
-def obstacle_speeds(rows: np.ndarray) -> tuple[np.ndarray, float]:
-    """Each obstacle's speed (N,) [m/s], and an upper bound [m/s] of any obstacle surface
-    point's speed: ``max |v| + |w| a_max`` (0 without obstacles)."""
-    linear = np.linalg.norm(rows[:, LINEAR_VELOCITY : LINEAR_VELOCITY + 3], axis=1)
-    if rows.shape[0] == 0:
-        return linear, 0.0
-    angular = np.linalg.norm(rows[:, ANGULAR_VELOCITY : ANGULAR_VELOCITY + 3], axis=1)
-    reach = np.max(rows[:, TRUE_AXES : TRUE_AXES + 3], axis=1)
-    return linear, float(np.max(linear + angular * reach))

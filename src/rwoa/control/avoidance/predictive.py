@@ -51,7 +51,12 @@ import numpy as np
 
 from rwoa.control.avoidance import _predictive_kernels as kernels
 from rwoa.control.avoidance._predictive_kernels import joint_bounds
-from rwoa.control.avoidance.prediction import MovedStack, Pairs, near_pairs, obstacle_speeds
+from rwoa.control.avoidance.prediction import (
+    MovedStack,
+    Pairs,
+    near_pairs,
+    near_pairs_ahead,
+)
 from rwoa.control.params import ControllerParams
 from rwoa.control.strategy import Command, DistanceNeeds
 from rwoa.errors import InvalidInput
@@ -95,15 +100,37 @@ class PredictiveParams:
     """[m]: a predicted pair gives a row when closer than ``d_s`` plus this."""
     orientation_weight: float = 0.3
     """w_o [m/rad]: weight of the angular task velocity against the linear one."""
-    posture_weight: float = 2e-3
+    posture_weight: float = 0.05
     """lambda_p: weight of the posture term."""
     posture_gain: float = 1.0
     """k_p [1/s]: the posture term's velocity toward ``q_home``."""
     smoothing_weight: float = 1e-4
     """lambda_s: weight of ``|dq - dq_prev|^2``."""
+    limit_margin: float = 0.15
+    """[rad or m]: the joints keep this far inside their position limits (at least the
+    controller's ``position_limit_buffer``). The Panda's elbow (joint 4) is straight at
+    its upper limit, a singularity from which no first-order motion brings the wrist
+    back toward the shoulder: an arm stretched to it by an evasion stalled there."""
+    reconfigure_weight: float = 0.05
+    """lambda_r: weight of ``|dq - k_p (q_goal - q)|^2`` over all joints, ``q_goal`` the
+    joints that reach the goal pose (damped-least-squares IK along the straight line to
+    it, from the joints when the goal was set): the arm's way back to a posture that
+    reaches the target when an evasion has folded or stretched it into one from which
+    the task alone stalls (a stretched elbow, a joint at a limit). Both terms agree at
+    the goal, so it does not move the target. It is scaled by the share of the task's
+    linear velocity that the last command missed (full at 50 % or more): while the DS
+    is tracked it hardly changes the EE velocity (by 0.15 % in free space, 0.2 s after
+    the start, ``test_reconfiguration_reaches_from_a_stretched_elbow_and_spares_free_tracking``)."""
+    damping: float = 2e-3
+    """lambda_d: weight of ``|dq|^2`` (damped least squares near singularities)."""
     slack_weight: float = 1e4
     """Weight of a present row's slack [(s/m)^2]; a predicted row at ``tau`` gets
     ``slack_weight * horizons_s[0] / tau``."""
+    predicted_margin: float = 0.0
+    """[m] added to ``d_s`` in the predicted rows (the linearization's error grows with
+    the horizon)."""
+    horizon_weight_power: float = 1.0
+    """A predicted row's slack weight is ``slack_weight (tau_0 / tau) ** power``."""
     max_rows: int = 40
     """Most safety rows per step (the most demanding are kept)."""
     acceleration_limits: tuple[float, ...] | None = None
@@ -122,7 +149,10 @@ class PredictiveParams:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise InvalidInput(name, value, "a finite number > 0")
-        for name in ("posture_weight", "smoothing_weight"):
+        for name in (
+            "posture_weight", "smoothing_weight", "damping", "limit_margin", "reconfigure_weight",
+            "predicted_margin", "horizon_weight_power",
+        ):  # fmt: skip
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise InvalidInput(name, value, "a finite number >= 0")
@@ -175,10 +205,37 @@ class Predictive:
         """Forget the last command and the home posture (``WholeBodyController.reset``)."""
         self._dq_prev: np.ndarray | None = None
         self._home: np.ndarray | None = None
+        self._goal: tuple[np.ndarray, np.ndarray] | None = None  # (position, rotation)
+        self._goal_posture: np.ndarray | None = None
+        self._shortfall = 1.0  # of the last command: scales the reconfiguration term
         self._ddq_max: np.ndarray | None = None
         self._self_clear_steps = 0  # steps in which no self or floor pair can be near
         self._moved = MovedStack()  # the extrapolated obstacles' shapes
         self._horizons = np.array(self.predictive.horizons_s)
+
+    def set_goal(self, position: np.ndarray, rotation: np.ndarray) -> None:
+        """The EE goal pose (the DS's attractor, the goal rotation): the controller calls
+        it before every step; a new goal makes the next step solve for ``q_goal``."""
+        goal = self._goal
+        if goal is None or not (
+            np.array_equal(goal[0], position) and np.array_equal(goal[1], rotation)
+        ):
+            self._goal = (np.array(position, dtype=float), np.array(rotation, dtype=float))
+            self._goal_posture = None
+
+    def _posture_goal(self, robot: RobotModel, q: np.ndarray) -> np.ndarray:
+        """``q_goal`` for the current goal (the home posture without one)."""
+        if self._goal is None:
+            return self._home
+        if self._goal_posture is None:
+            from rwoa.robot.ik import track_positions
+
+            start = robot.ee_position(q)
+            line = start + np.linspace(0.0, 1.0, 41)[:, None] * (self._goal[0] - start)
+            path = np.concatenate([line, np.repeat(line[-1:], 20, axis=0)])
+            tracked = track_positions(robot, q, path, self._goal[1], dt=0.05)
+            self._goal_posture = tracked.q[-1]
+        return self._goal_posture
 
     def distances(self, params: ControllerParams) -> DistanceNeeds:
         """None from the controller's evaluation: the strategy queries its own pairs."""
@@ -205,9 +262,10 @@ class Predictive:
             self._home = q.copy()
             self._ddq_max = acceleration_limits(robot, p)
         dq_prev, home = self._dq_prev, self._home
+        goal = self._posture_goal(robot, q) if p.reconfigure_weight > 0 else home
         lo, hi = joint_bounds(
             q, dq_prev, robot.q_lower, robot.q_upper, robot.dq_max, self._ddq_max,
-            params.position_limit_buffer, dt,
+            max(params.position_limit_buffer, p.limit_margin), dt,
         )  # fmt: skip
         closest = None
         a_rows: list[np.ndarray] = []
@@ -218,10 +276,15 @@ class Predictive:
         self._self_floor_rows(robot, q, dt, a_rows, b_rows, weights)
         hessian, gradient = kernels.objective(
             state.ee_jacobian, x_dot, p.orientation_weight, p.posture_gain * (home - q),
-            p.posture_weight, dq_prev, p.smoothing_weight,
+            p.posture_weight, dq_prev, p.smoothing_weight, p.damping,
+            p.posture_gain * (goal - q), p.reconfigure_weight * self._shortfall,
         )  # fmt: skip
         dq = self._solved(hessian, gradient, lo, hi, a_rows, b_rows, weights, dq_prev)
         self._dq_prev = dq
+        # the share of the task's linear velocity this command misses (1 at 50 % or more)
+        wanted = math.sqrt(float(x_dot[0] ** 2 + x_dot[1] ** 2 + x_dot[2] ** 2))
+        miss = state.ee_jacobian[:3] @ dq - x_dot[:3]
+        self._shortfall = min(1.0, 2.0 * math.sqrt(float(miss @ miss)) / max(wanted, 1e-3))
         saturated = (dq <= lo + 1e-12) | (dq >= hi - 1e-12)
         body = self._critical_point(robot, closest) if closest is not None else None
         return Command(dq, saturated, 1.0, body, 0.0, 0.0, 0.0, 0.0)
@@ -240,7 +303,7 @@ class Predictive:
         """Append the present and predicted rows ``a dq >= b``; the closest present pair."""
         p = self.predictive
         d_s, gamma = p.stop_distance, p.barrier_rate
-        speed, fastest = obstacle_speeds(rows)
+        speed, fastest = kernels.obstacle_speeds(rows)
         reach = min(p.max_reach, d_s + 0.2 + fastest / gamma)
         now = near_pairs(robot, q, obstacles, rows, reach)
         closest = None
@@ -254,27 +317,23 @@ class Predictive:
             weights.append(np.full(a.shape[0], p.slack_weight))
             closest = (now, int(np.argmin(now.distance)))
         # a slow obstacle's horizons are stretched so that it is seen to its closest
-        # approach; every horizon's rows moved at once (horizon-major), then one
-        # evaluation per horizon with the arm at q + dq_prev tau
-        count = rows.shape[0]
+        # approach; every horizon's rows moved at once (horizon-major), then evaluated
+        # in one call, horizon h with the arm at q + dq_prev tau_h
         stretch = np.clip(p.travel_m / np.maximum(speed * p.horizons_s[-1], 1e-9), 1.0, 4.0)
         stacked, taus = kernels.stacked_rows(rows, self._horizons, stretch)
-        for h, horizon in enumerate(p.horizons_s):
-            moved, moved_taus = (
-                stacked[h * count : (h + 1) * count],
-                taus[h * count : (h + 1) * count],
-            )
-            q_tau = np.clip(q + dq_prev * horizon, robot.q_lower, robot.q_upper)
-            ahead = near_pairs(robot, q_tau, obstacles, moved, d_s + p.near_distance, self._moved)
-            if ahead.distance.shape[0]:
-                # per (shape, obstacle) one row, at its smallest predicted distance
-                a, b, tau = kernels.predicted_rows(
-                    ahead.distance, ahead.normal, ahead.shape, ahead.obstacle,
-                    ahead.jacobian, moved_taus, count, len(robot.collision_shapes), d_s,
-                )  # fmt: skip
-                a_rows.append(a)
-                b_rows.append(b + a @ dq_prev)
-                weights.append(p.slack_weight * p.horizons_s[0] / tau)
+        qs = np.clip(q + np.outer(self._horizons, dq_prev), robot.q_lower, robot.q_upper)
+        ahead = near_pairs_ahead(
+            robot, qs, obstacles, stacked, d_s + p.predicted_margin + p.near_distance, self._moved
+        )
+        if ahead.distance.shape[0]:
+            # one row per (horizon, shape, obstacle) near there
+            a, b, tau = kernels.predicted_rows(
+                ahead.distance, ahead.normal, ahead.shape, ahead.obstacle, ahead.jacobian,
+                taus, stacked.shape[0], len(robot.collision_shapes), d_s + p.predicted_margin,
+            )  # fmt: skip
+            a_rows.append(a)
+            b_rows.append(b + a @ dq_prev)
+            weights.append(p.slack_weight * (p.horizons_s[0] / tau) ** p.horizon_weight_power)
         return closest
 
     def _self_floor_rows(

@@ -24,6 +24,8 @@ import numpy as np
 import pinocchio as pin
 
 from rwoa._numba import jit
+from rwoa.robot._kernel_layout import PRISMATIC
+from rwoa.robot._kinematics import forward_kinematics
 
 if TYPE_CHECKING:
     from rwoa.robot.model import RobotModel
@@ -119,6 +121,40 @@ def _rows(
     return a[:m], d[:m], smallest
 
 
+@jit
+def _placed_compiled(
+    q: np.ndarray, joints: np.ndarray, joint_info: np.ndarray, capsule_joint: np.ndarray,
+    ends: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled  # fmt: skip
+    """The capsule ends in the world (C, 2, 3) and the joints' spatial Jacobian (6, n)
+    at the world origin (pinocchio's ``data.J`` layout: ``[o x a; a]`` per revolute
+    joint, ``[a; 0]`` per prismatic one), from the robot's compiled kinematics tables."""
+    world = forward_kinematics(q, joints, joint_info)
+    placed = np.empty(ends.shape)
+    for c in range(ends.shape[0]):
+        frame = world[capsule_joint[c]]
+        for e in range(2):
+            for i in range(3):
+                placed[c, e, i] = (
+                    frame[3, i]
+                    + frame[i, 0] * ends[c, e, 0]
+                    + frame[i, 1] * ends[c, e, 1]
+                    + frame[i, 2] * ends[c, e, 2]
+                )
+    n = q.shape[0]
+    jacobian = np.zeros((6, n))
+    for k in range(n):
+        a, o = world[k + 1, 4], world[k + 1, 3]
+        if joint_info[k + 1, PRISMATIC]:
+            jacobian[0, k], jacobian[1, k], jacobian[2, k] = a[0], a[1], a[2]
+        else:
+            jacobian[0, k] = o[1] * a[2] - o[2] * a[1]
+            jacobian[1, k] = o[2] * a[0] - o[0] * a[2]
+            jacobian[2, k] = o[0] * a[1] - o[1] * a[0]
+            jacobian[3, k], jacobian[4, k], jacobian[5, k] = a[0], a[1], a[2]
+    return placed, jacobian
+
+
 class SelfAndFloor:
     """The capsules of ``robot`` and their self and floor pairs (see the module notes)."""
 
@@ -196,12 +232,17 @@ class SelfAndFloor:
         robot = self.robot
         if not self.joints.size:
             return np.zeros((0, robot.dof)), np.zeros(0), np.inf
-        data = robot._data
-        pin.computeJointJacobians(robot.pinocchio_model, data, q)
-        jacobian = np.ascontiguousarray(data.J[:, : robot.dof])
+        compiled = robot._compiled
+        if compiled is not None:  # the same frames from the compiled kinematics (~10x faster)
+            joints, joint_info = compiled.tables[0], compiled.tables[1]
+            placed, jacobian = _placed_compiled(q, joints, joint_info, self.joints, self.ends)
+        else:
+            data = robot._data
+            pin.computeJointJacobians(robot.pinocchio_model, data, q)
+            placed, jacobian = self._placed(), np.ascontiguousarray(data.J[:, : robot.dof])
         return _rows(
-            self._placed(), self.joints, self.radii, self.pairs, self.floor, jacobian,
-            self._support, float(reach),
+            placed, self.joints, self.radii, self.pairs, self.floor, jacobian, self._support,
+            float(reach),
         )  # fmt: skip
 
 

@@ -5,8 +5,8 @@
 The demonstrations are the LASA ``--shape`` (default GShape, which makes the largest
 diffeomorphic models) lifted to 3-D (z = 0.3 times the in-plane distance to the target
 times the progress along the demonstration), in mm. Each learner is fitted once (the
-diffeomorphic learner with its defaults and, as the worst case, with every one of its
-``max_layers`` used; SEDS with K = 6), then, after ``--warmup`` untimed calls (which also
+diffeomorphic learner with its defaults and, as the worst case, with 1000 layers all wide
+enough to count at every point; SEDS with K = 6), then, after ``--warmup`` untimed calls (which also
 compile or load the kernels), ``--calls`` single-point calls ``model(x)`` are timed at
 points along the demonstrations: median and p99 [us]. ``calibration_us`` is one tiny
 numpy multiply on the same machine, to compare runs across machines and loads.
@@ -70,10 +70,14 @@ def run(shape: str, calls: int, warmup: int) -> dict:
     demos, dt = lifted_demonstrations(shape)
     cases = {
         "diffeomorphic": {"method": "diffeomorphic"},
-        "diffeomorphic_all_layers": {
+        # the worst case: 1000 layers (tolerance 0: never stop early), all of them wide
+        # enough to be evaluated at every point
+        "diffeomorphic_1000_wide_layers": {
             "method": "diffeomorphic",
-            "targets": "arc",
-            "smallest_widths": (0.02,),
+            "targets": "chord",
+            "smallest_widths": (0.3,),
+            "cross_gains": (1.0,),
+            "max_layers": 1000,
             "tolerance": 1e-9,
         },
         "seds": {"method": "seds", "n_components": 6},

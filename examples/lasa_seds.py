@@ -111,6 +111,11 @@ def evaluate_shape(
         "learner": learner,
         "components": components if learner != "diffeomorphic" else None,
         "layers": model.metadata.get("layers"),
+        "candidate": {
+            key: model.metadata[key]
+            for key in ("targets", "smallest_width", "cross_gain")
+            if key in model.metadata
+        },
         "fraction_moving_away": fraction_moving_away(shape.trajectories, model.attractor),
         "fit_seconds": round(fit_seconds, 2),
         "iterations": model.metadata.get("iterations"),

@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from rwoa.ds.demos import box_starts, convergence, load_lasa, nearest_point_error
-from rwoa.ds.diffeo_fit import arc_length_left, fit_diffeomorphic, homotopy_goals
+from rwoa.ds.diffeo_fit import (
+    _gain_from_parameters,
+    _parameters_of_gain,
+    arc_length_left,
+    fit_diffeomorphic,
+    homotopy_goals,
+)
 from rwoa.ds.seds_fit import common_target
 from rwoa.errors import InvalidInput
 
@@ -58,6 +64,8 @@ def test_options_select_the_targets_and_are_checked():
         ("speed_floor", 0.0),
         ("homotopy", "spiral"),
         ("average", "median"),
+        ("cross_gains", (0.0,)),
+        ("polish", -1),
     ):
         with pytest.raises(InvalidInput, match=name):
             fit_diffeomorphic(shape.trajectories, dt, **{name: value})
@@ -92,3 +100,15 @@ def test_polar_homotopy_commutes_with_rotations_in_3d():
         goals = homotopy_goals(curve, targets, fraction, "polar")
         turned = homotopy_goals(curve @ rotation.T, targets @ rotation.T, fraction, "polar")
         np.testing.assert_allclose(turned, goals @ rotation.T, atol=1e-12)
+
+
+@pytest.mark.parametrize("d", [1, 2, 3])
+def test_latent_gain_parameters_cover_stable_gains_and_round_trip(d: int):
+    """Every parameter vector gives a gain with a positive definite symmetric part (the
+    stability condition); the map back recovers the parameters."""
+    rng = np.random.default_rng(d)
+    for _ in range(50):
+        parameters = rng.normal(size=d * d)
+        gain = _gain_from_parameters(parameters, d)
+        assert np.linalg.eigvalsh(0.5 * (gain + gain.T)).min() > 0
+        np.testing.assert_allclose(_parameters_of_gain(gain), parameters, atol=1e-9)

@@ -190,6 +190,7 @@ def fit_diffeomorphic(
     homotopy: str = "polar",
     average: str = "index",
     cross_gains: tuple[float, ...] = (1.0, 2.0, 3.0),
+    polish: int = 30,
 ) -> DiffeomorphicDS:
     """Learn a globally stable DS from demonstrations by diffeomorphic matching.
 
@@ -230,6 +231,9 @@ def fit_diffeomorphic(
             projection onto the ray that the mean demonstration's start maps to: paths in
             ``phi`` coordinates close in on that ray ``lambda`` times faster than on the
             target (1: straight lines). Each is a candidate (with every target and width).
+        polish: evaluations of the selection error that Nelder-Mead may spend on the
+            chosen candidate's latent gain, all d^2 entries (a positive definite
+            symmetric part plus any skew part: stable for every value); 0: none.
 
     Returns:
         The fitted :class:`DiffeomorphicDS`; ``metadata`` holds the fit's figures.
@@ -243,6 +247,8 @@ def fit_diffeomorphic(
     gains = [positive_scalar("cross_gains", gain) for gain in np.atleast_1d(cross_gains)]
     if not gains:
         raise InvalidInput("cross_gains", cross_gains, "one gain > 0 or more")
+    if isinstance(polish, bool) or not isinstance(polish, int | np.integer) or polish < 0:
+        raise InvalidInput("polish", polish, "an integer >= 0")
     dt = positive_scalar("dt", dt)
     arrays = trajectory_list("trajectories", trajectories)
     attractor, extent = common_target(arrays, target_tolerance)
@@ -330,25 +336,89 @@ def fit_diffeomorphic(
             candidates.append(model)
     if len(candidates) == 1:
         return candidates[0]
-    errors = [_selection_error(m, arrays, 2.0 * dt) / extent for m in candidates]
+    errors = [_selection_error(m, arrays, 4.0 * dt) / extent for m in candidates]
     best = candidates[int(np.argmin(errors))]
     tried = [
         {key: m.metadata[key] for key in ("targets", "smallest_width", "cross_gain")}
         | {"error": error}
         for m, error in zip(candidates, errors, strict=True)
     ]
-    return dataclasses.replace(best, metadata={**best.metadata, "candidates": tried})
+    best = dataclasses.replace(best, metadata={**best.metadata, "candidates": tried})
+    return _polish_gain(best, arrays, 4.0 * dt, polish) if polish else best
 
 
-def _selection_error(model: DiffeomorphicDS, arrays: list[np.ndarray], step: float) -> float:
-    """The mean nearest-point error [m] (:func:`rwoa.ds.demos.nearest_point_error`) of the
-    reproductions of ``arrays`` (each (T_i, d)), all integrated at once with RK4 at ``step``
-    [s] for 0.75 times the longest one's samples (1.5 times the duration at twice the step:
-    cheaper, for choosing among candidates)."""
+def _gain_from_parameters(parameters: np.ndarray, d: int) -> np.ndarray:
+    """``A = L L^T + (S - S^T)`` (d, d) from d^2 numbers: ``L`` lower triangular with a
+    log diagonal, then the strictly upper ``S``; the symmetric part ``L L^T`` is positive
+    definite for every value."""
+    lower = np.zeros((d, d))
+    lower[np.tril_indices(d)] = parameters[: d * (d + 1) // 2]
+    lower[np.diag_indices(d)] = np.exp(np.diag(lower))
+    upper = np.zeros((d, d))
+    upper[np.triu_indices(d, 1)] = parameters[d * (d + 1) // 2 :]
+    return lower @ lower.T + upper - upper.T
+
+
+def _parameters_of_gain(gain: np.ndarray) -> np.ndarray:
+    """The inverse of :func:`_gain_from_parameters`."""
+    d = gain.shape[0]
+    lower = np.linalg.cholesky(0.5 * (gain + gain.T))
+    lower[np.diag_indices(d)] = np.log(np.diag(lower))
+    skew = 0.5 * (gain - gain.T)
+    return np.concatenate([lower[np.tril_indices(d)], skew[np.triu_indices(d, 1)]])
+
+
+def _polish_gain(
+    model: DiffeomorphicDS, arrays: list[np.ndarray], step: float, evaluations: int
+) -> DiffeomorphicDS:
+    """Nelder-Mead on all d^2 parameters of the latent gain (:func:`_gain_from_parameters`),
+    ``phi`` fixed, from ``model``'s gain, on the selection error; the better of the two."""
+    from scipy.optimize import minimize
+
+    d = model.dimension
+    extent = model.metadata["extent"]
+
+    def error(parameters: np.ndarray) -> float:
+        gain = _gain_from_parameters(parameters, d)
+        return _selection_error(dataclasses.replace(model, latent_gain=gain), arrays, step)
+
+    start = _parameters_of_gain(model.latent_gain)
+    simplex = np.vstack([start, start + 0.2 * np.eye(start.size)])
+    before = error(start)
+    result = minimize(
+        error,
+        start,
+        method="Nelder-Mead",
+        options={"maxfev": evaluations, "initial_simplex": simplex},
+    )
+    after = min(float(result.fun), before)
+    metadata = {
+        **model.metadata,
+        "gain_polish": {
+            "evaluations": int(result.nfev),
+            "error_before": before / extent,
+            "error_after": after / extent,
+        },
+    }
+    if after >= before:
+        return dataclasses.replace(model, metadata=metadata)
+    gain = _gain_from_parameters(result.x, d)
+    return dataclasses.replace(model, latent_gain=gain, metadata=metadata)
+
+
+def _selection_error(
+    model: DiffeomorphicDS, arrays: list[np.ndarray], step: float, every: int = 5
+) -> float:
+    """A cheaper mean nearest-point error [m] (:func:`rwoa.ds.demos.nearest_point_error`)
+    for choosing among candidates: the reproductions of ``arrays`` (each (T_i, d)) all
+    integrated at once with RK4 at ``step`` [s] for 1.5 times the longest duration at the
+    data's step (``step`` four times it: 0.375 times its samples), and the distances
+    taken from every ``every``-th demonstration sample (the fit's time went to 90 % into
+    this selection before: 18 candidates at twice the step, all samples)."""
     starts = np.stack([a[0] for a in arrays])  # (n, d)
-    paths = rollout(model, starts, step, int(np.ceil(0.75 * max(len(a) for a in arrays))))
+    paths = rollout(model, starts, step, int(np.ceil(0.375 * max(len(a) for a in arrays))))
     errors = [
-        np.linalg.norm(a[:, None, :] - path[None, :, :], axis=-1).min(axis=1).mean()
+        np.linalg.norm(a[::every, None, :] - path[None, :, :], axis=-1).min(axis=1).mean()
         for a, path in zip(arrays, paths, strict=True)
     ]
     return float(np.mean(errors))

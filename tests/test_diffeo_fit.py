@@ -25,13 +25,21 @@ def test_arc_length_left_by_hand():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("name", "width"), [("Snake", 0.02), ("WShape", 0.1)])
-def test_lasa_shapes_reproduced_within_5_percent_and_stable(name: str, width: float):
-    """Two shapes SEDS reproduces poorly (Snake 21 %, WShape 7 % with K = 6); one candidate
-    each (the one the default ``targets="best"`` picks) to keep the test short."""
+@pytest.mark.parametrize(
+    ("name", "targets", "width", "cross"),
+    [("GShape", "chord", 0.2, 2.0), ("Snake", "arc", 0.1, 1.0)],
+)
+def test_lasa_shapes_reproduced_within_5_percent_and_stable(
+    name: str, targets: str, width: float, cross: float
+):
+    """GShape (the hardest LASA shape here, SEDS 21 %) and Snake (SEDS 21 % with K = 6): one
+    candidate each, the one the defaults pick, polished as by default, to keep the test
+    short."""
     shape = load_lasa(name)
     dt = float(np.mean(shape.dts))
-    model = fit_diffeomorphic(shape.trajectories, dt, targets="arc", smallest_widths=(width,))
+    model = fit_diffeomorphic(
+        shape.trajectories, dt, targets=targets, smallest_widths=(width,), cross_gains=(cross,)
+    )
     _, extent = common_target(shape.trajectories)
     errors = nearest_point_error(model, shape.trajectories, shape.dts) / extent
     assert errors.mean() < 0.05, errors

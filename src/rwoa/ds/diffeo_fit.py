@@ -13,12 +13,18 @@ After Perrin & Schlehuber-Caissier (Systems & Control Letters 96, 2016), Algorit
    whose width (from a geometric grid) minimizes the summed squared distance of all
    samples to their goals, with ``beta = min(step_fraction, safety / (|e| rho sqrt(2/e)))``
    so that every layer is invertible with margin (``|v| rho sqrt(2/e) <= safety < 1``).
-   The goals go from the samples to the targets in ``stages`` equal steps (a homotopy,
-   which keeps each stage's deformation small); a stage ends after its share of
-   ``max_layers`` or when every sample is within ``tolerance`` of its goal.
+   The goals go from the samples to the targets in ``stages`` steps (a homotopy, which
+   keeps each stage's deformation small; polar by default: the curve is unwound about
+   the target, :func:`homotopy_goals`); a stage ends after its share of ``max_layers`` or
+   when every sample is within ``tolerance`` of its goal.
 4. Speed profile: the demonstrations' speed in ``phi`` coordinates, averaged over bins
    of the distance left to ``phi(x*)``, floored at ``speed_floor`` times its mean; beyond
    the data it is the mean speed.
+5. Candidates (ours): every target kind, smallest width and cross gain ``lambda`` of the
+   latent gain ``A = P + lambda (I - P)`` is tried and the one whose reproductions of the
+   demonstrations are closest is kept; then Nelder-Mead polishes all d^2 entries of its
+   ``A`` (``L L^T + (S - S^T)``: stable for every value). docs/ds-learning.md gives the
+   measured reasons for each choice.
 """
 
 from __future__ import annotations
@@ -334,16 +340,16 @@ def fit_diffeomorphic(
                 metadata={**metadata, "cross_gain": cross},
             )
             candidates.append(model)
-    if len(candidates) == 1:
-        return candidates[0]
-    errors = [_selection_error(m, arrays, 4.0 * dt) / extent for m in candidates]
-    best = candidates[int(np.argmin(errors))]
-    tried = [
-        {key: m.metadata[key] for key in ("targets", "smallest_width", "cross_gain")}
-        | {"error": error}
-        for m, error in zip(candidates, errors, strict=True)
-    ]
-    best = dataclasses.replace(best, metadata={**best.metadata, "candidates": tried})
+    best = candidates[0]
+    if len(candidates) > 1:
+        errors = [_selection_error(m, arrays, 4.0 * dt) / extent for m in candidates]
+        best = candidates[int(np.argmin(errors))]
+        tried = [
+            {key: m.metadata[key] for key in ("targets", "smallest_width", "cross_gain")}
+            | {"error": error}
+            for m, error in zip(candidates, errors, strict=True)
+        ]
+        best = dataclasses.replace(best, metadata={**best.metadata, "candidates": tried})
     return _polish_gain(best, arrays, 4.0 * dt, polish) if polish else best
 
 

@@ -1,7 +1,10 @@
 """Joint limits the paper leaves out: velocity scaling and position-limit saturation.
 
 * Velocity limits: the whole command is scaled by one factor ``s <= 1`` so that every
-  ``|dq_i| <= dq_max_i``. Scaling keeps the direction of the EE motion.
+  ``|dq_i| <= dq_max_i``. Scaling keeps the direction of the EE motion. (This is what the
+  peers and ``limit_mode = "uniform"`` do; ``rwoa``'s default, ``"priority"``, scales
+  the task part alone and fits the null-space terms into what is left:
+  ``rwoa.control.avoidance.nullspace``.)
 * Position limits: a joint may not move further than ``(limit - buffer - q_i)`` in one
   control period. A joint whose command would cross it is saturated at that bound and
   the task is solved again with the remaining joints (saturation in the null space,

@@ -61,7 +61,7 @@ class ControllerParams:
     nullspace_damping: float = 0.02
     """Damping of (J_d0 N)^# (Eq 21/23), a 1 x n row: J^T/(J J^T + damping^2)."""
     joint_velocity_limits: bool = True
-    """Scale the whole command uniformly so no joint exceeds its velocity limit."""
+    """Keep every joint within its velocity limit (how: ``limit_mode``)."""
     joint_position_limits: bool = True
     """Saturate joints that would cross a position limit within one step and re-solve
     the task with the others (see rwoa.control.limits)."""

@@ -106,11 +106,12 @@ class PredictiveParams:
     """k_p [1/s]: the posture term's velocity toward ``q_home``."""
     smoothing_weight: float = 1e-4
     """lambda_s: weight of ``|dq - dq_prev|^2``."""
-    limit_margin: float = 0.15
+    limit_margin: float = 0.0
     """[rad or m]: the joints keep this far inside their position limits (at least the
-    controller's ``position_limit_buffer``). The Panda's elbow (joint 4) is straight at
-    its upper limit, a singularity from which no first-order motion brings the wrist
-    back toward the shoulder: an arm stretched to it by an evasion stalled there."""
+    controller's ``position_limit_buffer``). A 0.15 rad margin kept the Panda's elbow
+    out of its straight (singular) limit, but it also kept targets that need a joint
+    within 0.15 rad of a limit out of reach (2 of 60 scenarios, seed 102); the
+    reconfiguration term gets the arm out of the stretched elbow instead."""
     reconfigure_weight: float = 0.05
     """lambda_r: weight of ``|dq - k_p (q_goal - q)|^2`` over all joints, ``q_goal`` the
     joints that reach the goal pose (damped-least-squares IK along the straight line to
@@ -126,10 +127,12 @@ class PredictiveParams:
     slack_weight: float = 1e4
     """Weight of a present row's slack [(s/m)^2]; a predicted row at ``tau`` gets
     ``slack_weight * horizons_s[0] / tau``."""
+    self_slack_weight: float = 1e6
+    """Weight of a self or floor row's slack [(s/m)^2]."""
     predicted_margin: float = 0.0
     """[m] added to ``d_s`` in the predicted rows (the linearization's error grows with
     the horizon)."""
-    horizon_weight_power: float = 1.0
+    horizon_weight_power: float = 0.5
     """A predicted row's slack weight is ``slack_weight (tau_0 / tau) ** power``."""
     max_rows: int = 40
     """Most safety rows per step (the most demanding are kept)."""
@@ -144,7 +147,7 @@ class PredictiveParams:
         object.__setattr__(self, "horizons_s", tuple(sorted(horizons)))
         for name in (
             "stop_distance", "barrier_rate", "max_reach", "near_distance",
-            "orientation_weight", "posture_gain", "slack_weight",
+            "orientation_weight", "posture_gain", "slack_weight", "self_slack_weight",
         ):  # fmt: skip
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -356,7 +359,7 @@ class Predictive:
         if distance.shape[0]:
             a_rows.append(a)
             b_rows.append(-p.barrier_rate * (distance - p.self_distance))
-            weights.append(np.full(distance.shape[0], p.slack_weight))
+            weights.append(np.full(distance.shape[0], p.self_slack_weight))
 
     def _solved(
         self,

@@ -164,8 +164,8 @@ class SelfAndFloor:
         joints, ends, radii, links = [], [], [], []
         for geometry in robot.collision_model.geometryObjects:
             shape = geometry.geometry
-            if type(shape).__name__ != "Cylinder" or geometry.parentJoint == 0:
-                continue
+            if type(shape).__name__ != "Cylinder":
+                continue  # the base's capsule (joint 0) too: the arm can fold onto it
             axis = geometry.placement.rotation[:, 2] * shape.halfLength
             center = geometry.placement.translation
             joints.append(int(geometry.parentJoint))

@@ -27,7 +27,7 @@ def test_arc_length_left_by_hand():
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("name", "targets", "width", "cross"),
-    [("GShape", "chord", 0.2, 2.0), ("Snake", "arc", 0.1, 1.0)],
+    [("GShape", "chord", 0.2, 2.0), ("Snake", "arc", 0.1, 3.0)],
 )
 def test_lasa_shapes_reproduced_within_5_percent_and_stable(
     name: str, targets: str, width: float, cross: float

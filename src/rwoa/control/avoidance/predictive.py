@@ -132,7 +132,7 @@ class PredictiveParams:
     predicted_margin: float = 0.0
     """[m] added to ``d_s`` in the predicted rows (the linearization's error grows with
     the horizon)."""
-    horizon_weight_power: float = 0.5
+    horizon_weight_power: float = 1.0
     """A predicted row's slack weight is ``slack_weight (tau_0 / tau) ** power``."""
     max_rows: int = 40
     """Most safety rows per step (the most demanding are kept)."""

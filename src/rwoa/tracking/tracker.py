@@ -13,12 +13,13 @@ often without velocity. A :class:`Tracker` keeps one track per obstacle:
 2. **Latency compensation.** :meth:`Tracker.obstacles` predicts every track to the
    control time ``t``: ``c(t) = c + v (t - t_obs)``, ``R(t) = exp([w] (t - t_obs)) R``.
 3. **Uncertainty margin.** The predicted position covariance grows with the age of the
-   data (the process noise over ``t - t_obs``). The snapshot's semi-axes are the true
-   ones plus ``margin_sigmas`` times the largest predicted position sigma (at most
+   data (the process noise over ``t - t_obs``). The snapshot's margin-scaled semi-axes
+   are the shape's plus ``margin_sigmas`` times the largest predicted position sigma (at most
    ``max_growth_m``), rounded *up* to ``growth_step_m`` (so that the robot's shape caches
-   see a few distinct shapes, not one per step). The axes, not the margin ``eta``, grow:
-   the body avoidance measures true axes (margins are the EE modulation's), and an
-   uncertain obstacle is uncertain for the whole arm.
+   see a few distinct shapes, not one per step). It is the margin-scaled semi-axes
+   ``eta a`` that grow (the margin ``eta`` is raised); the true axes ``a``, which the body
+   avoidance and ``predictive`` measure, are kept
+   (``test_latency_is_compensated``). So only the EE modulation sees the uncertainty.
 4. **Watchdog** (:meth:`Tracker.watchdog`). A track whose newest data is older than
    ``stale_after_s``, or that never had any, makes the controller *stop*: the command
    scale is ``stale_command_scale`` (0 by default), and :class:`TrackedController`

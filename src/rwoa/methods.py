@@ -105,14 +105,19 @@ def register_method(
         )
     if not callable(strategy):
         raise InvalidInput("strategy", strategy, "a zero-argument factory of a strategy")
-    if not (isinstance(catch_up, int | float) and math.isfinite(catch_up) and 1 <= catch_up <= 10):
-        raise InvalidInput("catch_up", catch_up, "a number in [1, 10]")
     entry = Method(
         name, strategy, bool(modulate), bool(safety), summary, bool(measured_reference),
-        float(catch_up),
+        checked_catch_up(catch_up),
     )  # fmt: skip
     _REGISTRY[name] = entry
     return entry
+
+
+def checked_catch_up(value: Any) -> float:
+    """``value`` as a catch-up factor (:attr:`Method.catch_up`): a number in [1, 10]."""
+    if not (isinstance(value, int | float) and math.isfinite(value) and 1 <= value <= 10):
+        raise InvalidInput("catch_up", value, "a number in [1, 10]")
+    return float(value)
 
 
 def unregister_method(name: str) -> None:

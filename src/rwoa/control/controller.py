@@ -114,11 +114,7 @@ class WholeBodyController:
         self.measured_reference = bool(measured_reference)
         """Whether each step computes the task velocity at the measured EE position
         (the reference is re-anchored there) instead of at the integrated xi_d."""
-        if not (
-            isinstance(catch_up, int | float) and math.isfinite(catch_up) and 1 <= catch_up <= 10
-        ):
-            raise InvalidInput("catch_up", catch_up, "a number in [1, 10]")
-        self.catch_up = float(catch_up)
+        self.catch_up = methods.checked_catch_up(catch_up)
         """Most pace factor sigma of the DS after a detour (1: off). A nominal EE point
         follows the DS alone from the first step; while the EE is farther from the
         attractor than it (r > r_nom), the task velocity (linear and angular) is scaled by

@@ -136,23 +136,18 @@ def present_rows(
 @jit
 def predicted_rows(
     distance: np.ndarray, normal: np.ndarray, shape: np.ndarray, obstacle: np.ndarray,
-    jacobian: np.ndarray, taus: np.ndarray, count: int, shapes: int, stop: float,
+    jacobian: np.ndarray, taus: np.ndarray, count: int, stop: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled  # fmt: skip
-    """``a dq >= b`` per (shape, obstacle) of the stacked predicted pairs, at the
-    horizon of its smallest distance: ``d_tau + tau n^T J_p dq >= stop``; and the tau
-    of each row."""
-    best = np.full(shapes * count, -1)
-    for p in range(distance.shape[0]):
-        key = shape[p] * count + obstacle[p] % count
-        if best[key] < 0 or distance[p] < distance[best[key]]:
-            best[key] = p
-    chosen = np.flatnonzero(best >= 0)
-    m, n = chosen.shape[0], jacobian.shape[2]
+    """``a dq >= b`` per predicted pair (one per shape and stacked obstacle row, of
+    ``count`` rows), ``d_tau + tau n^T J_p dq >= stop``, ordered by shape, then row; and
+    the tau of each row (``taus`` per stacked row)."""
+    order = np.argsort(shape * count + obstacle)
+    m, n = order.shape[0], jacobian.shape[2]
     a = np.zeros((m, n))
     b = np.empty(m)
     tau = np.empty(m)
     for r in range(m):
-        p = best[chosen[r]]
+        p = order[r]
         tau[r] = taus[obstacle[p]]
         b[r] = (stop - distance[p]) / tau[r]
         for j in range(n):

@@ -332,7 +332,7 @@ class Predictive:
             # one row per (horizon, shape, obstacle) near there
             a, b, tau = kernels.predicted_rows(
                 ahead.distance, ahead.normal, ahead.shape, ahead.obstacle, ahead.jacobian,
-                taus, stacked.shape[0], len(robot.collision_shapes), d_s + p.predicted_margin,
+                taus, stacked.shape[0], d_s + p.predicted_margin,
             )  # fmt: skip
             a_rows.append(a)
             b_rows.append(b + a @ dq_prev)

@@ -304,27 +304,62 @@ class Predictive:
         weights: list,
     ) -> tuple[Pairs, int] | None:
         """Append the present and predicted rows ``a dq >= b``; the closest present pair."""
+        speed, fastest = kernels.obstacle_speeds(rows)
+        closest = self._present_rows(robot, q, obstacles, rows, fastest, a_rows, b_rows, weights)
+        # horizon h with the arm at q + dq_prev tau_h (it moves on at its last command)
+        qs = np.clip(q + np.outer(self._horizons, dq_prev), robot.q_lower, robot.q_upper)
+        self._predicted_rows(robot, qs, dq_prev, obstacles, rows, speed, a_rows, b_rows, weights)
+        return closest
+
+    def _present_rows(
+        self,
+        robot: RobotModel,
+        q: np.ndarray,
+        obstacles: Sequence[Obstacle],
+        rows: np.ndarray,
+        fastest: float,
+        a_rows: list,
+        b_rows: list,
+        weights: list,
+    ) -> tuple[Pairs, int] | None:
+        """Append the present barrier rows (their reach grows with ``fastest``, the
+        obstacles' speed bound [m/s]); the closest present pair."""
         p = self.predictive
         d_s, gamma = p.stop_distance, p.barrier_rate
-        speed, fastest = kernels.obstacle_speeds(rows)
         reach = min(p.max_reach, d_s + 0.2 + fastest / gamma)
         now = near_pairs(robot, q, obstacles, rows, reach)
-        closest = None
-        if now.distance.shape[0]:
-            a, b = kernels.present_rows(
-                rows, now.distance, now.normal, now.obstacle_point, now.obstacle,
-                now.jacobian, d_s, gamma,
-            )  # fmt: skip
-            a_rows.append(a)
-            b_rows.append(b)
-            weights.append(np.full(a.shape[0], p.slack_weight))
-            closest = (now, int(np.argmin(now.distance)))
+        if not now.distance.shape[0]:
+            return None
+        a, b = kernels.present_rows(
+            rows, now.distance, now.normal, now.obstacle_point, now.obstacle,
+            now.jacobian, d_s, gamma,
+        )  # fmt: skip
+        a_rows.append(a)
+        b_rows.append(b)
+        weights.append(np.full(a.shape[0], p.slack_weight))
+        return now, int(np.argmin(now.distance))
+
+    def _predicted_rows(
+        self,
+        robot: RobotModel,
+        qs: np.ndarray,
+        reference: np.ndarray,
+        obstacles: Sequence[Obstacle],
+        rows: np.ndarray,
+        speed: np.ndarray,
+        a_rows: list,
+        b_rows: list,
+        weights: list,
+    ) -> None:
+        """Append the predicted rows, horizon h linearized with the arm at ``qs[h]``
+        (H, n) moving at ``reference`` (n,); ``speed``: each obstacle's [m/s]."""
+        p = self.predictive
+        d_s = p.stop_distance
         # a slow obstacle's horizons are stretched so that it is seen to its closest
         # approach; every horizon's rows moved at once (horizon-major), then evaluated
-        # in one call, horizon h with the arm at q + dq_prev tau_h
+        # in one call
         stretch = np.clip(p.travel_m / np.maximum(speed * p.horizons_s[-1], 1e-9), 1.0, 4.0)
         stacked, taus = kernels.stacked_rows(rows, self._horizons, stretch)
-        qs = np.clip(q + np.outer(self._horizons, dq_prev), robot.q_lower, robot.q_upper)
         ahead = near_pairs_ahead(
             robot, qs, obstacles, stacked, d_s + p.predicted_margin + p.near_distance, self._moved
         )
@@ -335,9 +370,8 @@ class Predictive:
                 taus, stacked.shape[0], d_s + p.predicted_margin,
             )  # fmt: skip
             a_rows.append(a)
-            b_rows.append(b + a @ dq_prev)
+            b_rows.append(b + a @ reference)
             weights.append(p.slack_weight * (p.horizons_s[0] / tau) ** p.horizon_weight_power)
-        return closest
 
     def _self_floor_rows(
         self, robot: RobotModel, q: np.ndarray, dt: float, a_rows: list, b_rows: list,

@@ -1,0 +1,82 @@
+"""The diagnosis scripts under benchmarks/ that docs/predictive.md cites: the sweep's
+distinct cases and the sampled escape's rollouts, so that the figures they printed can
+be made again."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rwoa.control.avoidance.predictive import ACCELERATION_LIMITS
+from rwoa.modulation import obstacle_rows
+from rwoa.obstacles import Obstacle
+from rwoa.robot import load_robot
+
+BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
+Q_READY = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
+
+
+@pytest.fixture(scope="module")
+def scripts():
+    sys.path.insert(0, str(BENCHMARKS))
+    try:
+        yield importlib.import_module("paper_variants"), importlib.import_module("escape_sampling")
+    finally:
+        sys.path.remove(str(BENCHMARKS))
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return load_robot("panda")
+
+
+def test_sweep_cases_are_the_distinct_shifts_of_the_paper_sweep(scripts):
+    variants, _ = scripts
+    cases = variants.sweep_cases(2, 0.05)
+    assert len(cases) == 13  # the unshifted case once, 2 obstacles x 3 axes x +-5 cm
+    keys = {tuple(np.round(c.ravel(), 6)) for c in cases}
+    assert len(keys) == 13
+    assert np.count_nonzero(cases[0]) == 0
+    for c in cases[1:]:
+        assert np.count_nonzero(c) == 1 and np.isclose(np.abs(c).max(), 0.05)
+
+
+def test_escape_rollouts_ramp_at_the_acceleration_limits(scripts, panda):
+    _, escape = scripts
+    sampler = escape.EscapeSampling("bias")
+    sampler._ddq_max = np.array(ACCELERATION_LIMITS["panda"])
+    dq_prev = np.zeros(7)
+    command = np.zeros(7)
+    command[1] = 1.5  # joint 2: 7.5 rad/s^2, so the ramp lasts 0.2 s
+    horizons = np.array([0.1, 0.2, 0.5])
+    qs = sampler.trajectories(panda, Q_READY, dq_prev, command[None], horizons)[0]
+    moved = qs[:, 1] - Q_READY[1]
+    # 0.5 a t^2 during the ramp, then the held velocity: 0.15 (0.5 - 0.2 / 2) at 0.5 s
+    assert moved == pytest.approx([0.5 * 7.5 * 0.01, 0.5 * 7.5 * 0.04, 1.5 * 0.4], abs=1e-12)
+    np.testing.assert_allclose(np.delete(qs, 1, axis=1), np.delete(np.tile(Q_READY, (3, 1)), 1, 1))
+    far = sampler.trajectories(panda, Q_READY, dq_prev, 50 * command[None], np.array([5.0]))
+    assert far[0, 0, 1] == pytest.approx(panda.q_upper[1])  # clipped at the joint limit
+
+
+def test_escape_leaves_static_obstacles_to_the_qp(scripts, panda):
+    _, escape = scripts
+    sampler = escape.EscapeSampling("bias")
+    sampler._ddq_max = np.array(ACCELERATION_LIMITS["panda"])
+    near = panda.ee_position(Q_READY) + np.array([0.06, 0.0, 0.0])
+    still = [Obstacle(center=near, axes=np.full(3, 0.04))]
+    rows = obstacle_rows(still)
+    assert sampler.pick(panda, Q_READY, np.zeros(7), still, rows) is None
+    # the same obstacle moving onto the hand: the last command (rest) is predicted to be
+    # hit, and a candidate that is predicted to clear it better is picked
+    moving = [Obstacle(center=near + [0.5, 0, 0], axes=np.full(3, 0.04),
+                       linear_velocity=[-1.0, 0.0, 0.0])]  # fmt: skip
+    sampler._jp = panda.evaluate(Q_READY, (), 0.0).ee_jacobian[:3]
+    sampler._x_dot = np.zeros(3)
+    picked = sampler.pick(panda, Q_READY, np.zeros(7), moving, obstacle_rows(moving))
+    assert picked is not None
+    command, qs = picked
+    assert np.any(command != 0.0) and qs.shape == (7, 7)

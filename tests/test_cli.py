@@ -201,3 +201,19 @@ def test_learn_ds_command_writes_model_and_plot(
     argv = ["learn-ds", str(demos), "--components", "1", "--objective", "mse"]
     assert main([*argv, "--dt", str(DT), "--out", str(out)]) == 0
     assert json.loads(capsys.readouterr().out)["model"] == str(out)
+
+
+def test_bench_oracle_draws_the_family_it_is_given(tmp_path: Path):
+    import csv
+
+    from rwoa.bench.human import HUMAN_CATEGORIES
+
+    out = tmp_path / "oracle"
+    done = run_cli(
+        "bench", "oracle", "--scenarios", "1", "--family", "human", "--budget-s", "1",
+        "--workers", "1", "--no-progress", "--out", str(out),
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    rows = list(csv.DictReader((out / "oracle.csv").open()))
+    assert [row["category"] in HUMAN_CATEGORIES for row in rows] == [True]
+    assert float(rows[0]["budget_s"]) == 1.0

@@ -216,6 +216,16 @@ def cmd_bench_latency(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_family_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--family",
+        choices=("default", "human"),
+        default="default",
+        help="scenario family: default (ellipsoids at 0.1-2 m/s) or human (torsos and hands "
+        "at ISO/TS 15066 speeds that pass, stop, turn or linger; rwoa.bench.human)",
+    )
+
+
 def _oracle_params(args: argparse.Namespace) -> Any:
     from rwoa.bench.oracle import OracleParams
 
@@ -225,6 +235,7 @@ def _oracle_params(args: argparse.Namespace) -> Any:
 def cmd_bench_oracle(args: argparse.Namespace) -> int:
     from rwoa.bench.oracle_report import print_oracle
     from rwoa.bench.oracle_run import run_oracle
+    from rwoa.bench.suite_config import SuiteConfig
 
     _output_dir(args.out)
     report = run_oracle(
@@ -232,6 +243,7 @@ def cmd_bench_oracle(args: argparse.Namespace) -> int:
         args.seed,
         args.out,
         params=_oracle_params(args),
+        config=SuiteConfig(family=args.family),
         backend=args.backend,
         workers=args.workers,
         progress=not args.no_progress,
@@ -505,13 +517,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=None, help="parallel workers (default: CPUs)")
     p.add_argument("--sim", choices=("mujoco", "kinematic"), default="mujoco", help="simulator")
     p.add_argument("--quick", action="store_true", help="short episodes (3 s), as in CI")
-    p.add_argument(
-        "--family",
-        choices=("default", "human"),
-        default="default",
-        help="scenario family: default (ellipsoids at 0.1-2 m/s) or human (torsos and hands "
-        "at ISO/TS 15066 speeds that pass, stop, turn or linger; rwoa.bench.human)",
-    )
+    _add_family_option(p)
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument(
         "--oracle",
@@ -540,6 +546,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--backend", choices=("local", "ray"), default="local", help="local processes or Ray"
     )
     p.add_argument("--workers", type=int, default=None, help="parallel workers (default: CPUs)")
+    _add_family_option(p)
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.set_defaults(func=cmd_bench_oracle)
 

@@ -42,7 +42,21 @@ MOVING = 0.1
 """[m/s]: slower obstacles are left to the QP (a static one on the EE path is the DS's)."""
 
 
-class EscapeSampling(Predictive):
+class Pulled(Predictive):
+    """`predictive` whose QP objective gains ``weight |dq - pull|^2`` in a step where
+    ``_pull`` (n,) [rad/s] is set."""
+
+    weight = 0.0
+    _pull: np.ndarray | None = None
+
+    def _solved(self, hessian, gradient, lo, hi, a_rows, b_rows, weights, dq_prev):
+        if self._pull is not None:
+            hessian = hessian + self.weight * np.eye(hessian.shape[0])
+            gradient = gradient - self.weight * self._pull
+        return super()._solved(hessian, gradient, lo, hi, a_rows, b_rows, weights, dq_prev)
+
+
+class EscapeSampling(Pulled):
     """`predictive` with the sampled escape (module notes)."""
 
     def __init__(
@@ -135,12 +149,6 @@ class EscapeSampling(Predictive):
         closest = self._present_rows(robot, q, obstacles, rows, fastest, a_rows, b_rows, weights)
         self._predicted_rows(robot, qs, command, obstacles, rows, speed, a_rows, b_rows, weights)
         return closest
-
-    def _solved(self, hessian, gradient, lo, hi, a_rows, b_rows, weights, dq_prev):
-        if self._pull is not None:
-            hessian = hessian + self.weight * np.eye(hessian.shape[0])
-            gradient = gradient - self.weight * self._pull
-        return super()._solved(hessian, gradient, lo, hi, a_rows, b_rows, weights, dq_prev)
 
 
 def main() -> None:

@@ -80,3 +80,20 @@ def test_escape_leaves_static_obstacles_to_the_qp(scripts, panda):
     assert picked is not None
     command, qs = picked
     assert np.any(command != 0.0) and qs.shape == (7, 7)
+
+
+def test_plan_track_plans_from_the_arm_to_the_goal_posture(panda):
+    sys.path.insert(0, str(BENCHMARKS))
+    try:
+        plan_track = importlib.import_module("plan_track")
+    finally:
+        sys.path.remove(str(BENCHMARKS))
+    tracker = plan_track.PlanTrack(budget_s=2.0)
+    target = panda.ee_position(Q_READY) + np.array([0.0, 0.2, -0.1])
+    tracker.set_goal(target, panda.ee_pose(Q_READY).rotation)
+    plan = tracker.make_plan(panda, Q_READY, [])  # nothing in the way: the first start
+    assert plan is not None and plan.shape == (601, 7)
+    np.testing.assert_allclose(plan[0], Q_READY, atol=1e-12)
+    assert np.linalg.norm(panda.ee_position(plan[-1]) - target) < 0.01
+    steps = np.diff(plan, axis=0) / plan_track.PLAN_DT
+    assert np.all(np.abs(steps) <= panda.dq_max + 1e-9)

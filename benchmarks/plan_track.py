@@ -1,0 +1,149 @@
+"""A prototype: `predictive` tracking one offline plan made at the first step (not a method).
+
+At the first control step the oracle's search (:mod:`rwoa.bench.oracle`) plans a joint
+trajectory to the goal against the obstacles *extrapolated at their current velocities*
+(what `predictive` knows then; not their true future), with at most ``--budget-s`` of
+search. The QP then tracks the plan (a joint-velocity pull ``weight |dq - dq_ref|^2``
+with ``dq_ref = dq_plan(t) + gain (q_plan(t) - q)``, and the EE task velocity replaced by
+the plan's) and keeps all its safety rows, which answer what the plan did not foresee.
+Without a plan (none found in the budget) it is `predictive` unchanged.
+
+This tests whether a plan over the whole horizon, with the acceleration limits inside
+it, does what the local QP cannot. It is not real-time (the first step takes the whole
+search) and plans only once: a usable version re-plans from the current state in the
+background (docs/predictive.md).
+
+    python benchmarks/plan_track.py [--family human] [--scenarios 60] [--seed 0]
+        [--budget-s 5] [--baseline]
+
+runs the suite's scenarios in the kinematic simulator and prints, per scenario, the
+outcome and whether a plan was found; ``--baseline`` runs `predictive` itself instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from escape_sampling import Pulled  # noqa: E402
+
+from rwoa.bench import oracle  # noqa: E402
+from rwoa.bench.nominal_path import configuration_at, nominal_path  # noqa: E402
+from rwoa.control.avoidance.predictive import Predictive, PredictiveParams  # noqa: E402
+from rwoa.obstacles import ConstantVelocity, MovingObstacle  # noqa: E402
+
+PLAN_DT = 0.01
+"""[s] between the plan's samples."""
+
+
+class PlanTrack(Pulled):
+    """`predictive` tracking a plan made at its first step (module notes)."""
+
+    def __init__(
+        self, weight: float = 10.0, gain: float = 5.0, budget_s: float = 5.0,
+        duration_s: float = 6.0, ds_gain: float = 1.5,
+    ) -> None:  # fmt: skip
+        self.weight, self.gain, self.budget_s = weight, gain, budget_s
+        self.duration_s, self.ds_gain = duration_s, ds_gain
+        self.plan_seconds: list[float] = []
+        super().__init__(PredictiveParams())
+
+    def reset(self) -> None:
+        super().reset()
+        self._steps = 0
+        self._plan: np.ndarray | None = None
+        self._planned = False
+        self._pull: np.ndarray | None = None
+
+    def make_plan(self, robot, q, obstacles) -> np.ndarray | None:
+        """Joint positions (T, n) every ``PLAN_DT`` from now, or None."""
+        goal = self._posture_goal(robot, q)
+        moving = [
+            MovingObstacle(o, ConstantVelocity(o.center, o.linear_velocity, o.angular_velocity,
+                                               o.orientation))
+            for o in obstacles
+        ]  # fmt: skip
+        params = oracle.OracleParams(budget_s=self.budget_s)
+        problem = oracle.make_problem(robot, q, goal, moving, self.duration_s, params)
+        nominal = nominal_path(robot, q, self._goal[0], self.ds_gain, self.duration_s)
+        times = oracle.knot_times(params.knots, params.arrival_s)[1:-1]
+        knots = np.array([configuration_at(nominal, float(t)) for t in times])
+        rng = np.random.default_rng(0)
+        starts = oracle.initial_guesses(problem, params.knots, rng, params.max_starts, knots)
+        found = oracle.search_trajectory(problem, params, lambda interior: True, starts)
+        if found.interior is None:
+            return None
+        samples = np.arange(0.0, self.duration_s + 1e-9, PLAN_DT)
+        return oracle.sample_trajectory(problem, params, found.interior, samples)
+
+    def command(self, robot, params, state, q, dt, obstacles, rows, x_dot):
+        t = self._steps * dt
+        self._steps += 1
+        if not self._planned:
+            self._planned = True
+            start = time.perf_counter()
+            self._plan = self.make_plan(robot, q, obstacles)
+            self.plan_seconds.append(time.perf_counter() - start)
+        self._pull = None
+        if self._plan is not None:
+            k = min(int(round(t / PLAN_DT)), self._plan.shape[0] - 2)
+            here, after = self._plan[k], self._plan[k + 1]
+            self._pull = (after - here) / PLAN_DT + self.gain * (here - q)
+            x_dot = x_dot.copy()
+            x_dot[:3] = state.ee_jacobian[:3] @ self._pull
+        return super().command(robot, params, state, q, dt, obstacles, rows, x_dot)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--family", choices=("default", "human"), default="human")
+    parser.add_argument("--scenarios", type=int, default=60)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--budget-s", type=float, default=5.0)
+    parser.add_argument("--baseline", action="store_true", help="run predictive itself")
+    args = parser.parse_args()
+
+    from rwoa.bench.families import draw_scenario
+    from rwoa.bench.suite_config import SuiteConfig
+    from rwoa.methods import register_method
+    from rwoa.robot import load_robot
+    from rwoa.scenario_run import run_scenario
+
+    made: list = []
+
+    def factory():
+        made.append(Predictive() if args.baseline else PlanTrack(budget_s=args.budget_s))
+        return made[-1]
+
+    register_method(
+        "plan_track", factory, modulate=False, safety=False, measured_reference=True,
+        catch_up=3.0,
+    )  # fmt: skip
+    robot = load_robot("panda")
+    config = SuiteConfig(family=args.family)
+    succeeded = 0
+    for index in range(args.scenarios):
+        scenario = draw_scenario(robot, args.seed, index, config)
+        metrics = run_scenario(
+            scenario.to_scenario("kinematic"), "plan_track", "kinematic", robot=robot,
+            progress=False, plots=False,
+        ).metrics  # fmt: skip
+        ok = (not metrics["collision"]) and bool(metrics["reached"])
+        succeeded += ok
+        plan = ""
+        if not args.baseline:
+            found = made[-1]._plan is not None
+            plan = f"plan {'found' if found else 'none'} in {made[-1].plan_seconds[-1]:.2f} s"
+        print(f"{scenario.scenario_id} {'ok' if ok else 'FAIL'} min clearance "
+              f"{metrics['min_clearance_m']:+.3f} m {plan}", flush=True)  # fmt: skip
+    print(f"succeeded {succeeded} of {args.scenarios}")
+
+
+if __name__ == "__main__":
+    main()

@@ -97,3 +97,21 @@ def test_plan_track_plans_from_the_arm_to_the_goal_posture(panda):
     assert np.linalg.norm(panda.ee_position(plan[-1]) - target) < 0.01
     steps = np.diff(plan, axis=0) / plan_track.PLAN_DT
     assert np.all(np.abs(steps) <= panda.dq_max + 1e-9)
+
+
+def test_replan_starts_at_the_arm_moving_at_its_velocity(panda):
+    sys.path.insert(0, str(BENCHMARKS))
+    try:
+        replan_track = importlib.import_module("replan_track")
+    finally:
+        sys.path.remove(str(BENCHMARKS))
+    tracker = replan_track.ReplanTrack(budget_s=2.0)
+    target = panda.ee_position(Q_READY) + np.array([0.0, 0.2, -0.1])
+    tracker.set_goal(target, panda.ee_pose(Q_READY).rotation)
+    dq = np.array([0.3, -0.2, 0.1, 0.4, 0.0, -0.2, 0.3])
+    plan = tracker.replan(panda, Q_READY, dq, [], t=1.0)  # arrives 3.5 s later, at rest
+    assert plan is not None
+    np.testing.assert_allclose(plan[0], Q_READY, atol=1e-12)
+    velocity = (plan[1] - plan[0]) / replan_track.PLAN_DT
+    np.testing.assert_allclose(velocity, dq, atol=0.05)  # 10 ms of the plan's acceleration
+    assert np.linalg.norm(panda.ee_position(plan[-1]) - target) < 0.01

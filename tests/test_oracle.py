@@ -84,12 +84,36 @@ def test_spline_basis_interpolates_the_knots_and_holds():
     np.testing.assert_allclose(spline_basis(t, knots, arrival).velocity, numeric, atol=1e-6)
 
 
-def test_cost_gradient_matches_finite_differences(panda):
+def test_a_replan_starts_at_the_arm_moving_at_its_velocity_and_ends_at_rest(panda):
+    setup, q_goal = _setup(panda, [])
+    dq0 = np.array([0.4, -0.3, 0.2, 0.5, -0.1, 0.3, 0.6])
+    params = OracleParams(arrival_s=1.5, knots=3)
+    problem = make_problem(panda, setup.q0, q_goal, (), DURATION_S, params, dq0=dq0)
+    fraction = np.linspace(0.0, 1.0, params.knots + 2)[1:-1, None]
+    interior = setup.q0 + fraction * (q_goal - setup.q0)
+    h = 1e-6
+    q = sample_trajectory(problem, params, interior, np.array([0.0, h, 1.5 - h, 1.5, 2.0]))
+    np.testing.assert_allclose(q[0], setup.q0, atol=1e-12)
+    np.testing.assert_allclose((q[1] - q[0]) / h, dq0, rtol=1e-4)  # moving at dq0
+    np.testing.assert_allclose(q[3], q_goal, atol=1e-12)
+    np.testing.assert_allclose((q[3] - q[2]) / h, 0.0, atol=1e-4)  # at rest at arrival
+    np.testing.assert_allclose(q[4], q_goal, atol=1e-12)  # and held
+    # the cost's samples carry the same motion: at rest, the first sample's velocity is
+    # 0; moving, dq0
+    basis_velocity = problem.basis.velocity @ np.vstack([setup.q0, interior, q_goal])
+    np.testing.assert_allclose(basis_velocity[0] + problem.start_motion[1][0], dq0, atol=1e-9)
+    with pytest.raises(InvalidInput, match="dq0"):
+        make_problem(panda, setup.q0, q_goal, (), DURATION_S, params, dq0=np.full(7, np.nan))
+
+
+@pytest.mark.parametrize("dq0", [None, (0.2, -0.1, 0.1, 0.3, 0.0, 0.1, 0.2)])
+def test_cost_gradient_matches_finite_differences(panda, dq0):
     setup, q_goal = _setup(panda, [])
     x_mid = panda.ee_position(0.5 * (setup.q0 + q_goal))
     setup, q_goal = _setup(panda, [_sphere(x_mid, 0.06)])
     params = OracleParams(arrival_s=1.5, knots=3, sample_rate_hz=10.0)
-    problem = make_problem(panda, setup.q0, q_goal, setup.obstacles, DURATION_S, params)
+    dq0 = None if dq0 is None else np.array(dq0)  # at rest, or a re-plan from a moving arm
+    problem = make_problem(panda, setup.q0, q_goal, setup.obstacles, DURATION_S, params, dq0=dq0)
     rng = np.random.default_rng(3)
     fraction = np.linspace(0.0, 1.0, params.knots + 2)[1:-1, None]
     x = (setup.q0 + fraction * (q_goal - setup.q0)).ravel() + rng.normal(scale=0.01, size=21)

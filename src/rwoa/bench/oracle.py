@@ -144,6 +144,23 @@ def spline_basis(times: np.ndarray, knots: int, arrival_s: float) -> SplineBasis
     return SplineBasis(times, position, velocity, acceleration)
 
 
+def start_velocity_basis(
+    times: np.ndarray, knots: int, arrival_s: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Position, velocity and acceleration (S,) at ``times`` of the spline of
+    :func:`spline_basis` with every knot 0 and a unit start velocity (the end still at
+    rest): added times ``dq0`` (n,), it makes a trajectory start moving at ``dq0``."""
+    times = np.asarray(times, dtype=float)
+    zeros = np.zeros(int(knots) + 2)
+    spline = CubicSpline(knot_times(knots, arrival_s), zeros, bc_type=((1, 1.0), (1, 0.0)))
+    inside = times <= arrival_s
+    clipped = np.minimum(times, arrival_s)
+    position = np.where(inside, spline(clipped), 0.0)
+    velocity = np.where(inside, spline(clipped, 1), 0.0)
+    acceleration = np.where(inside, spline(clipped, 2), 0.0)
+    return position, velocity, acceleration
+
+
 class TrajectoryProblem(NamedTuple):
     """Everything the cost needs for one scenario (S samples, n joints, K knots)."""
 
@@ -158,6 +175,8 @@ class TrajectoryProblem(NamedTuple):
     ddq_max: np.ndarray  # (n,) [rad/s^2], limit_scale applied
     margin_m: float
     smoothness: float
+    dq0: np.ndarray | None = None  # (n,) [rad/s] start velocity; None: at rest
+    start_motion: np.ndarray | None = None  # (3, S, n): dq0's part of q, dq, ddq
 
 
 class CostTerms(NamedTuple):
@@ -189,9 +208,11 @@ def make_problem(
     obstacles: Sequence[MovingObstacle],
     duration_s: float,
     params: OracleParams,
+    dq0: np.ndarray | None = None,
 ) -> TrajectoryProblem:
     """Build the search problem: samples at ``params.sample_rate_hz`` over
-    ``[0, duration_s]`` [s] with the obstacles' exact snapshots there."""
+    ``[0, duration_s]`` [s] with the obstacles' exact snapshots there; the trajectory
+    starts at rest, or moving at ``dq0`` (n,) [rad/s] (a re-plan from a moving arm)."""
     n = len(robot.joint_names)
     q0 = np.asarray(q0, dtype=float)
     q_goal = np.asarray(q_goal, dtype=float)
@@ -205,6 +226,13 @@ def make_problem(
     times = np.arange(count) / params.sample_rate_hz
     basis = spline_basis(times, params.knots, params.arrival_s)
     snapshots = tuple(tuple(m.at(float(t)) for m in obstacles) for t in times)
+    start_motion = None
+    if dq0 is not None:
+        dq0 = np.asarray(dq0, dtype=float)
+        if dq0.shape != (n,) or not np.all(np.isfinite(dq0)):
+            raise InvalidInput("dq0", dq0, f"({n},) finite joint velocities [rad/s]")
+        parts = start_velocity_basis(times, params.knots, params.arrival_s)
+        start_motion = np.array([part[:, None] * dq0[None, :] for part in parts])
     buffer = params.position_buffer_rad
     return TrajectoryProblem(
         robot=robot,
@@ -218,6 +246,8 @@ def make_problem(
         ddq_max=params.limit_scale * np.asarray(params.acceleration_limits, dtype=float),
         margin_m=float(params.margin_m),
         smoothness=float(params.smoothness),
+        dq0=dq0,
+        start_motion=start_motion,
     )
 
 
@@ -241,6 +271,12 @@ def trajectory_cost(
     q = basis.position @ knots  # (S, n)
     dq = basis.velocity @ knots  # (S, n)
     ddq = basis.acceleration @ knots  # (S, n)
+    if problem.start_motion is not None:  # a constant offset: the gradient is unchanged
+        q, dq, ddq = (
+            q + problem.start_motion[0],
+            dq + problem.start_motion[1],
+            ddq + problem.start_motion[2],
+        )
 
     grad_q = np.zeros_like(q)  # (S, n) d(cost)/d(q_s)
     collision, closest = 0.0, math.inf
@@ -402,7 +438,11 @@ def sample_trajectory(
 ) -> np.ndarray:
     """Joint positions (T, n) of the spline with ``interior`` knots at ``times`` (T,)."""
     basis = spline_basis(times, params.knots, params.arrival_s)
-    return basis.position @ all_knots(problem, interior)
+    positions = basis.position @ all_knots(problem, interior)
+    if problem.dq0 is not None:
+        moving = start_velocity_basis(times, params.knots, params.arrival_s)[0]
+        positions = positions + moving[:, None] * problem.dq0[None, :]
+    return positions
 
 
 __all__ = [
@@ -419,5 +459,6 @@ __all__ = [
     "sample_trajectory",
     "search_trajectory",
     "spline_basis",
+    "start_velocity_basis",
     "trajectory_cost",
 ]

@@ -100,6 +100,36 @@ class PlanTrack(Pulled):
         return super().command(robot, params, state, q, dt, obstacles, rows, x_dot)
 
 
+def run_scenarios(name, factory, family, seed, indices, describe) -> int:
+    """Register ``factory`` as method ``name``, run it on the suite's scenarios
+    ``indices`` of ``family`` and ``seed`` (kinematic), print each outcome with
+    ``describe()`` (the last strategy made) and return how many succeeded."""
+    from rwoa.bench.families import draw_scenario
+    from rwoa.bench.suite_config import SuiteConfig
+    from rwoa.methods import register_method
+    from rwoa.robot import load_robot
+    from rwoa.scenario_run import run_scenario
+
+    register_method(
+        name, factory, modulate=False, safety=False, measured_reference=True, catch_up=3.0
+    )
+    robot = load_robot("panda")
+    config = SuiteConfig(family=family)
+    succeeded = 0
+    for index in indices:
+        scenario = draw_scenario(robot, seed, index, config)
+        metrics = run_scenario(
+            scenario.to_scenario("kinematic"), name, "kinematic", robot=robot, progress=False,
+            plots=False,
+        ).metrics  # fmt: skip
+        ok = (not metrics["collision"]) and bool(metrics["reached"])
+        succeeded += ok
+        print(f"{scenario.scenario_id} {'ok' if ok else 'FAIL'} min clearance "
+              f"{metrics['min_clearance_m']:+.3f} m {describe()}", flush=True)  # fmt: skip
+    print(f"succeeded {succeeded} of {len(indices)}")
+    return succeeded
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--family", choices=("default", "human"), default="human")
@@ -108,41 +138,19 @@ def main() -> None:
     parser.add_argument("--budget-s", type=float, default=5.0)
     parser.add_argument("--baseline", action="store_true", help="run predictive itself")
     args = parser.parse_args()
-
-    from rwoa.bench.families import draw_scenario
-    from rwoa.bench.suite_config import SuiteConfig
-    from rwoa.methods import register_method
-    from rwoa.robot import load_robot
-    from rwoa.scenario_run import run_scenario
-
     made: list = []
 
     def factory():
         made.append(Predictive() if args.baseline else PlanTrack(budget_s=args.budget_s))
         return made[-1]
 
-    register_method(
-        "plan_track", factory, modulate=False, safety=False, measured_reference=True,
-        catch_up=3.0,
-    )  # fmt: skip
-    robot = load_robot("panda")
-    config = SuiteConfig(family=args.family)
-    succeeded = 0
-    for index in range(args.scenarios):
-        scenario = draw_scenario(robot, args.seed, index, config)
-        metrics = run_scenario(
-            scenario.to_scenario("kinematic"), "plan_track", "kinematic", robot=robot,
-            progress=False, plots=False,
-        ).metrics  # fmt: skip
-        ok = (not metrics["collision"]) and bool(metrics["reached"])
-        succeeded += ok
-        plan = ""
-        if not args.baseline:
-            found = made[-1]._plan is not None
-            plan = f"plan {'found' if found else 'none'} in {made[-1].plan_seconds[-1]:.2f} s"
-        print(f"{scenario.scenario_id} {'ok' if ok else 'FAIL'} min clearance "
-              f"{metrics['min_clearance_m']:+.3f} m {plan}", flush=True)  # fmt: skip
-    print(f"succeeded {succeeded} of {args.scenarios}")
+    def describe() -> str:
+        if args.baseline:
+            return ""
+        found = "found" if made[-1]._plan is not None else "none"
+        return f"plan {found} in {made[-1].plan_seconds[-1]:.2f} s"
+
+    run_scenarios("plan_track", factory, args.family, args.seed, range(args.scenarios), describe)
 
 
 if __name__ == "__main__":

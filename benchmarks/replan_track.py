@@ -29,7 +29,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from plan_track import PLAN_DT, PlanTrack  # noqa: E402
+from plan_track import PLAN_DT, PlanTrack, run_scenarios  # noqa: E402
 
 from rwoa.bench import oracle  # noqa: E402
 from rwoa.bench.nominal_path import configuration_at, nominal_path  # noqa: E402
@@ -117,39 +117,17 @@ def main() -> None:
     parser.add_argument("--budget-s", type=float, default=0.3)
     parser.add_argument("--delay-s", type=float, default=None, help="default: the period")
     args = parser.parse_args()
-
-    from rwoa.bench.families import draw_scenario
-    from rwoa.bench.suite_config import SuiteConfig
-    from rwoa.methods import register_method
-    from rwoa.robot import load_robot
-    from rwoa.scenario_run import run_scenario
-
     made: list[ReplanTrack] = []
 
     def factory():
         made.append(ReplanTrack(args.period_s, args.budget_s, delay_s=args.delay_s))
         return made[-1]
 
-    register_method(
-        "replan_track", factory, modulate=False, safety=False, measured_reference=True,
-        catch_up=3.0,
+    indices = range(args.first, args.first + args.scenarios)
+    run_scenarios(
+        "replan_track", factory, args.family, args.seed, indices,
+        lambda: f"plans found {made[-1].found} of {made[-1].tried}",
     )  # fmt: skip
-    robot = load_robot("panda")
-    config = SuiteConfig(family=args.family)
-    succeeded = 0
-    for index in range(args.first, args.first + args.scenarios):
-        scenario = draw_scenario(robot, args.seed, index, config)
-        metrics = run_scenario(
-            scenario.to_scenario("kinematic"), "replan_track", "kinematic", robot=robot,
-            progress=False, plots=False,
-        ).metrics  # fmt: skip
-        ok = (not metrics["collision"]) and bool(metrics["reached"])
-        succeeded += ok
-        s = made[-1]
-        print(f"{scenario.scenario_id} {'ok' if ok else 'FAIL'} min clearance "
-              f"{metrics['min_clearance_m']:+.3f} m, plans found {s.found} of {s.tried}",
-              flush=True)  # fmt: skip
-    print(f"succeeded {succeeded} of {args.scenarios}")
 
 
 if __name__ == "__main__":

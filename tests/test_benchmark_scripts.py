@@ -82,12 +82,16 @@ def test_escape_leaves_static_obstacles_to_the_qp(scripts, panda):
     assert np.any(command != 0.0) and qs.shape == (7, 7)
 
 
-def test_plan_track_plans_from_the_arm_to_the_goal_posture(panda):
+def _script(name: str):
     sys.path.insert(0, str(BENCHMARKS))
     try:
-        plan_track = importlib.import_module("plan_track")
+        return importlib.import_module(name)
     finally:
         sys.path.remove(str(BENCHMARKS))
+
+
+def test_plan_track_plans_from_the_arm_to_the_goal_posture(panda):
+    plan_track = _script("plan_track")
     tracker = plan_track.PlanTrack(budget_s=2.0)
     target = panda.ee_position(Q_READY) + np.array([0.0, 0.2, -0.1])
     tracker.set_goal(target, panda.ee_pose(Q_READY).rotation)
@@ -100,11 +104,7 @@ def test_plan_track_plans_from_the_arm_to_the_goal_posture(panda):
 
 
 def test_replan_starts_at_the_arm_moving_at_its_velocity(panda):
-    sys.path.insert(0, str(BENCHMARKS))
-    try:
-        replan_track = importlib.import_module("replan_track")
-    finally:
-        sys.path.remove(str(BENCHMARKS))
+    replan_track = _script("replan_track")
     tracker = replan_track.ReplanTrack(budget_s=2.0)
     target = panda.ee_position(Q_READY) + np.array([0.0, 0.2, -0.1])
     tracker.set_goal(target, panda.ee_pose(Q_READY).rotation)

@@ -35,6 +35,7 @@ from escape_sampling import Pulled  # noqa: E402
 
 from rwoa.bench import oracle  # noqa: E402
 from rwoa.bench.nominal_path import configuration_at, nominal_path  # noqa: E402
+from rwoa.control.avoidance import _predictive_kernels as kernels  # noqa: E402
 from rwoa.control.avoidance.predictive import Predictive, PredictiveParams  # noqa: E402
 from rwoa.obstacles import ConstantVelocity, MovingObstacle  # noqa: E402
 
@@ -47,9 +48,10 @@ class PlanTrack(Pulled):
 
     def __init__(
         self, weight: float = 10.0, gain: float = 5.0, budget_s: float = 5.0,
-        duration_s: float = 6.0, ds_gain: float = 1.5,
+        duration_s: float = 6.0, ds_gain: float = 1.5, along: bool = False,
     ) -> None:  # fmt: skip
         self.weight, self.gain, self.budget_s = weight, gain, budget_s
+        self.along = along
         self.duration_s, self.ds_gain = duration_s, ds_gain
         self.plan_seconds: list[float] = []
         super().__init__(PredictiveParams())
@@ -82,6 +84,21 @@ class PlanTrack(Pulled):
         samples = np.arange(0.0, self.duration_s + 1e-9, PLAN_DT)
         return oracle.sample_trajectory(problem, params, found.interior, samples)
 
+    def _safety_rows(self, robot, q, dq_prev, obstacles, rows, a_rows, b_rows, weights):
+        """With a plan and ``along``: the predicted rows linearized along the plan (the
+        arm where the plan puts it at each horizon, moving at the pull), so that a
+        clear plan's rows hold along it; otherwise Predictive's."""
+        if self._pull is None or not self.along:
+            return super()._safety_rows(robot, q, dq_prev, obstacles, rows, a_rows, b_rows, weights)
+        plan, t = self._plan_now
+        k = np.minimum(np.round((t + self._horizons) / PLAN_DT).astype(int), plan.shape[0] - 1)
+        speed, fastest = kernels.obstacle_speeds(rows)
+        closest = self._present_rows(robot, q, obstacles, rows, fastest, a_rows, b_rows, weights)
+        self._predicted_rows(
+            robot, plan[k], self._pull, obstacles, rows, speed, a_rows, b_rows, weights
+        )
+        return closest
+
     def command(self, robot, params, state, q, dt, obstacles, rows, x_dot):
         t = self._steps * dt
         self._steps += 1
@@ -95,6 +112,7 @@ class PlanTrack(Pulled):
             k = min(int(round(t / PLAN_DT)), self._plan.shape[0] - 2)
             here, after = self._plan[k], self._plan[k + 1]
             self._pull = (after - here) / PLAN_DT + self.gain * (here - q)
+            self._plan_now = (self._plan, t)
             x_dot = x_dot.copy()
             x_dot[:3] = state.ee_jacobian[:3] @ self._pull
         return super().command(robot, params, state, q, dt, obstacles, rows, x_dot)
@@ -137,11 +155,14 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--budget-s", type=float, default=5.0)
     parser.add_argument("--baseline", action="store_true", help="run predictive itself")
+    parser.add_argument("--along", action="store_true", help="predicted rows along the plan")
     args = parser.parse_args()
     made: list = []
 
     def factory():
-        made.append(Predictive() if args.baseline else PlanTrack(budget_s=args.budget_s))
+        made.append(
+            Predictive() if args.baseline else PlanTrack(budget_s=args.budget_s, along=args.along)
+        )
         return made[-1]
 
     def describe() -> str:

@@ -114,8 +114,7 @@ class EscapeSampling(Pulled):
         commands = np.array(candidates)
         p, horizons = self.predictive, self._horizons
         qs = self.trajectories(robot, q, dq_prev, commands, horizons)
-        stretch = np.clip(p.travel_m / np.maximum(speed[moving] * horizons[-1], 1e-9), 1.0, 4.0)
-        stacked, _ = kernels.stacked_rows(rows, horizons, stretch)
+        stacked, _ = self._stacked(rows, speed[moving])
         reach = p.stop_distance + self.margin
         ahead = near_pairs_ahead(
             robot,

@@ -43,6 +43,16 @@ PLAN_DT = 0.01
 """[s] between the plan's samples."""
 
 
+def extrapolated(obstacles) -> list[MovingObstacle]:
+    """The snapshots ``obstacles`` moved on at their current linear and angular velocity
+    (what `predictive` predicts), as the oracle's moving obstacles."""
+    return [
+        MovingObstacle(o, ConstantVelocity(o.center, o.linear_velocity, o.angular_velocity,
+                                           o.orientation))
+        for o in obstacles
+    ]  # fmt: skip
+
+
 class PlanTrack(Pulled):
     """`predictive` tracking a plan made at its first step (module notes)."""
 
@@ -66,13 +76,10 @@ class PlanTrack(Pulled):
     def make_plan(self, robot, q, obstacles) -> np.ndarray | None:
         """Joint positions (T, n) every ``PLAN_DT`` from now, or None."""
         goal = self._posture_goal(robot, q)
-        moving = [
-            MovingObstacle(o, ConstantVelocity(o.center, o.linear_velocity, o.angular_velocity,
-                                               o.orientation))
-            for o in obstacles
-        ]  # fmt: skip
         params = oracle.OracleParams(budget_s=self.budget_s)
-        problem = oracle.make_problem(robot, q, goal, moving, self.duration_s, params)
+        problem = oracle.make_problem(
+            robot, q, goal, extrapolated(obstacles), self.duration_s, params
+        )
         nominal = nominal_path(robot, q, self._goal[0], self.ds_gain, self.duration_s)
         times = oracle.knot_times(params.knots, params.arrival_s)[1:-1]
         knots = np.array([configuration_at(nominal, float(t)) for t in times])
@@ -90,8 +97,9 @@ class PlanTrack(Pulled):
         clear plan's rows hold along it; otherwise Predictive's."""
         if self._pull is None or not self.along:
             return super()._safety_rows(robot, q, dq_prev, obstacles, rows, a_rows, b_rows, weights)
-        plan, t = self._plan_now
-        k = np.minimum(np.round((t + self._horizons) / PLAN_DT).astype(int), plan.shape[0] - 1)
+        plan, elapsed = self._plan_now
+        k = np.round((elapsed + self._horizons) / PLAN_DT).astype(int)
+        k = np.minimum(k, plan.shape[0] - 1)
         speed, fastest = kernels.obstacle_speeds(rows)
         closest = self._present_rows(robot, q, obstacles, rows, fastest, a_rows, b_rows, weights)
         self._predicted_rows(
@@ -99,20 +107,27 @@ class PlanTrack(Pulled):
         )
         return closest
 
-    def command(self, robot, params, state, q, dt, obstacles, rows, x_dot):
-        t = self._steps * dt
-        self._steps += 1
+    def plan_at(self, robot, q, obstacles, t: float) -> tuple[np.ndarray, float] | None:
+        """The plan to track at ``t`` [s] and the time it starts from, or None: here the
+        one plan, made at the first step."""
         if not self._planned:
             self._planned = True
             start = time.perf_counter()
             self._plan = self.make_plan(robot, q, obstacles)
             self.plan_seconds.append(time.perf_counter() - start)
+        return None if self._plan is None else (self._plan, 0.0)
+
+    def command(self, robot, params, state, q, dt, obstacles, rows, x_dot):
+        t = self._steps * dt
+        self._steps += 1
+        found = self.plan_at(robot, q, obstacles, t)
         self._pull = None
-        if self._plan is not None:
-            k = min(int(round(t / PLAN_DT)), self._plan.shape[0] - 2)
-            here, after = self._plan[k], self._plan[k + 1]
+        if found is not None:
+            plan, made = found
+            k = min(int(round((t - made) / PLAN_DT)), plan.shape[0] - 2)
+            here, after = plan[k], plan[k + 1]
             self._pull = (after - here) / PLAN_DT + self.gain * (here - q)
-            self._plan_now = (self._plan, t)
+            self._plan_now = (plan, t - made)
             x_dot = x_dot.copy()
             x_dot[:3] = state.ee_jacobian[:3] @ self._pull
         return super().command(robot, params, state, q, dt, obstacles, rows, x_dot)

@@ -29,11 +29,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from plan_track import PLAN_DT, PlanTrack, run_scenarios  # noqa: E402
+from plan_track import PLAN_DT, PlanTrack, extrapolated, run_scenarios  # noqa: E402
 
 from rwoa.bench import oracle  # noqa: E402
 from rwoa.bench.nominal_path import configuration_at, nominal_path  # noqa: E402
-from rwoa.obstacles import ConstantVelocity, MovingObstacle  # noqa: E402
 
 
 class ReplanTrack(PlanTrack):
@@ -57,15 +56,12 @@ class ReplanTrack(PlanTrack):
         goal = self._posture_goal(robot, q)
         arrival = max(self.arrival_s - t, 1.5)
         duration = arrival + 0.5
-        moving = [
-            MovingObstacle(o, ConstantVelocity(o.center, o.linear_velocity, o.angular_velocity,
-                                               o.orientation))
-            for o in obstacles
-        ]  # fmt: skip
         params = oracle.OracleParams(
             budget_s=self.budget_s, arrival_s=arrival, max_starts=3, max_iterations=60
         )
-        problem = oracle.make_problem(robot, q, goal, moving, duration, params, dq0=dq)
+        problem = oracle.make_problem(
+            robot, q, goal, extrapolated(obstacles), duration, params, dq0=dq
+        )
         times = oracle.knot_times(params.knots, arrival)[1:-1]
         starts = []
         if self._plans:  # the previous plan, where it would be at the new knot times
@@ -85,26 +81,20 @@ class ReplanTrack(PlanTrack):
         samples = np.arange(0.0, duration + 1e-9, PLAN_DT)
         return oracle.sample_trajectory(problem, params, found.interior, samples)
 
-    def command(self, robot, params, state, q, dt, obstacles, rows, x_dot):
-        t = self._steps * dt
-        self._steps += 1
+    def plan_at(self, robot, q, obstacles, t: float) -> tuple[np.ndarray, float] | None:
+        """Re-plan every ``period_s``; the newest plan usable at ``t`` (see the module
+        notes) and the time it was made from, or None."""
         if t >= self._next - 1e-9:
             self._next = t + self.period_s
             dq = self._dq_prev if self._dq_prev is not None else np.zeros(robot.dof)
             plan = self.replan(robot, q, dq, obstacles, t)
             if plan is not None:
                 self._plans.append((t, t + self.delay_s if self._plans else 0.0, plan))
-        self._pull = None
         usable = [p for p in self._plans if p[1] <= t + 1e-9]
-        if usable:
-            made, _, plan = usable[-1]
-            k = min(int(round((t - made) / PLAN_DT)), plan.shape[0] - 2)
-            here, after = plan[k], plan[k + 1]
-            self._pull = (after - here) / PLAN_DT + self.gain * (here - q)
-            x_dot = x_dot.copy()
-            x_dot[:3] = state.ee_jacobian[:3] @ self._pull
-        # Predictive.command, skipping PlanTrack's single plan
-        return super(PlanTrack, self).command(robot, params, state, q, dt, obstacles, rows, x_dot)
+        if not usable:
+            return None
+        made, _, plan = usable[-1]
+        return plan, made
 
 
 def main() -> None:

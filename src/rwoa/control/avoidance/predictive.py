@@ -355,11 +355,7 @@ class Predictive:
         (H, n) moving at ``reference`` (n,); ``speed``: each obstacle's [m/s]."""
         p = self.predictive
         d_s = p.stop_distance
-        # a slow obstacle's horizons are stretched so that it is seen to its closest
-        # approach; every horizon's rows moved at once (horizon-major), then evaluated
-        # in one call
-        stretch = np.clip(p.travel_m / np.maximum(speed * p.horizons_s[-1], 1e-9), 1.0, 4.0)
-        stacked, taus = kernels.stacked_rows(rows, self._horizons, stretch)
+        stacked, taus = self._stacked(rows, speed)  # then evaluated in one call
         ahead = near_pairs_ahead(
             robot, qs, obstacles, stacked, d_s + p.predicted_margin + p.near_distance, self._moved
         )
@@ -372,6 +368,15 @@ class Predictive:
             a_rows.append(a)
             b_rows.append(b + a @ reference)
             weights.append(p.slack_weight * (p.horizons_s[0] / tau) ** p.horizon_weight_power)
+
+    def _stacked(self, rows: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The obstacles of ``rows`` moved to every horizon at once (horizon-major,
+        :func:`~rwoa.control.avoidance._predictive_kernels.stacked_rows`) and each moved
+        row's tau; a slow obstacle's horizons (``speed`` [m/s] each) are stretched, up to 4
+        times, so that it is seen to its closest approach (``travel_m``)."""
+        p = self.predictive
+        stretch = np.clip(p.travel_m / np.maximum(speed * p.horizons_s[-1], 1e-9), 1.0, 4.0)
+        return kernels.stacked_rows(rows, self._horizons, stretch)
 
     def _self_floor_rows(
         self, robot: RobotModel, q: np.ndarray, dt: float, a_rows: list, b_rows: list,

@@ -157,26 +157,32 @@ def main() -> None:
     parser.add_argument("--weight", type=float, default=0.3, help="the bias's weight")
     args = parser.parse_args()
 
-    from rwoa.bench.suite import run_suite
-    from rwoa.methods import register_method
-    from rwoa.paper_experiment import shift_obstacles
-    from rwoa.scenario_run import load, run_scenario
-
     def factory():
         if args.variant == "off":
             return Predictive(PredictiveParams())
         return EscapeSampling(args.variant, weight=args.weight)
 
-    name = "predictive_escape"
+    evaluate("predictive_escape", factory, args.seeds)
+
+
+def evaluate(name: str, factory, seeds: str, family: str | None = None) -> None:
+    """Register ``factory`` as method ``name`` (as `predictive` is registered) and print
+    its counts on the suite's ``seeds`` ("SEED:COUNT,...", kinematic, ``family``), the
+    paper's scenario (kinematic and MuJoCo) and the sweep's distinct cases."""
+    from rwoa.bench.suite import run_suite
+    from rwoa.methods import register_method
+    from rwoa.paper_experiment import shift_obstacles
+    from rwoa.scenario_run import load, run_scenario
+
     register_method(
         name, factory, modulate=False, safety=False, measured_reference=True, catch_up=3.0
     )
     totals = np.zeros(4, dtype=int)
-    for item in args.seeds.split(","):
+    for item in seeds.split(","):
         seed, count = (int(x) for x in item.split(":"))
         report = run_suite(
             count, seed, [name], None, backend="local", workers=1, simulator="kinematic",
-            progress=False,
+            progress=False, family=family,
         )  # fmt: skip
         rows = report["rows"]
         free = sum(not r["collision"] for r in rows)

@@ -115,3 +115,71 @@ def test_replan_starts_at_the_arm_moving_at_its_velocity(panda):
     velocity = (plan[1] - plan[0]) / replan_track.PLAN_DT
     np.testing.assert_allclose(velocity, dq, atol=0.05)  # 10 ms of the plan's acceleration
     assert np.linalg.norm(panda.ee_position(plan[-1]) - target) < 0.01
+
+
+def _strategy_step(robot, strategy, q, obstacles, x_dot):
+    """The first command of ``strategy`` (the arm at rest) at ``q``."""
+    from rwoa.control.params import ControllerParams
+
+    state = robot.evaluate(q, obstacles, 0.0)
+    return strategy.command(
+        robot, ControllerParams(), state, q, 0.01, obstacles, obstacle_rows(obstacles), x_dot
+    )
+
+
+def test_segment_mpc_without_obstacles_commands_what_predictive_does(panda):
+    segment_mpc = _script("segment_mpc")
+    mpc = segment_mpc.SegmentMPC("hold", 1.0, True)
+    spent = mpc.overlap(np.array([0.03, 0.2, 2.0]))
+    np.testing.assert_allclose(spent.sum(axis=1), [0.03, 0.2, 2.0])  # every second counted
+    np.testing.assert_allclose(spent[1], [0.05, 0.1, 0.05, 0.0, 0.0])
+    x_dot = np.array([0.01, -0.005, 0.0, 0.0, 0.0, 0.0])  # small: no bound binds
+    reference = segment_mpc.Predictive(segment_mpc.PredictiveParams())
+    expected = _strategy_step(panda, reference, Q_READY, [], x_dot)
+    first = _strategy_step(panda, mpc, Q_READY, [], x_dot)
+    mpc.reset()
+    got = _strategy_step(panda, mpc, Q_READY, [], x_dot)
+    np.testing.assert_allclose(got.joint_velocity, first.joint_velocity, atol=1e-12)
+    np.testing.assert_allclose(got.joint_velocity, expected.joint_velocity, atol=1e-8)
+    np.testing.assert_allclose(mpc._plan, np.tile(got.joint_velocity, (5, 1)), atol=1e-8)
+
+
+def test_segment_mpc_plans_an_escape_within_the_segment_accelerations(panda):
+    segment_mpc = _script("segment_mpc")
+    mpc = segment_mpc.SegmentMPC("plan", 1.0, True)
+    ddq = np.array(ACCELERATION_LIMITS["panda"])
+    elbow = panda.frame_pose(Q_READY, "panda_link4").position
+    ball = Obstacle(center=elbow + [0.6, 0.0, 0.0], axes=[0.06] * 3,
+                    linear_velocity=[-1.5, 0.0, 0.0])  # fmt: skip
+    command = _strategy_step(panda, mpc, Q_READY, [ball], np.zeros(6))
+    plan = mpc._plan
+    assert np.abs(plan[1:]).max() > 5 * np.abs(command.joint_velocity).max()  # later, faster
+    step = ddq * np.diff(mpc.midpoints)[:, None]
+    assert np.all(np.abs(np.diff(plan, axis=0)) <= step + 1e-9)
+    assert np.all(np.abs(command.joint_velocity) <= ddq * 0.01 + 1e-9)  # from rest
+
+
+def test_sweep_bound_relaxation_kinematics_gradient_and_verification():
+    sweep_bound = _script("sweep_bound")
+    problem = sweep_bound.Relaxation("o2y+", duration_s=0.4, bin_s=0.1)
+    t = np.array([0.05, 0.1, 0.25])
+    position, velocity = problem.maps(t)
+    # 1 rad/s^2 in the first bin only: 0.5 a t^2, then coasting at 0.1 rad/s
+    np.testing.assert_allclose(position[:, 0], [0.00125, 0.005, 0.02])
+    np.testing.assert_allclose(velocity[:, 0], [0.05, 0.1, 0.1])
+    rng = np.random.default_rng(3)
+    x = (rng.uniform(-0.5, 0.5, (problem.bins, 7)) * problem.a_max).ravel()
+    value, gradient = problem.objective(x)
+    for i in (1, 9, 20):  # central differences of the soft minimum and the penalties
+        e = np.zeros_like(x)
+        e[i] = 1e-5
+        numeric = (problem.objective(x + e)[0] - problem.objective(x - e)[0]) / 2e-5
+        assert gradient[i] == pytest.approx(numeric, rel=1e-3, abs=1e-6)
+    at_rest = problem.verify(np.zeros_like(x))
+    robot = problem.robot
+    sampled = min(
+        robot.clearance(problem.q0, [problem.obstacle.at(s)]).body
+        for s in np.arange(0.0, 0.4 + 1e-9, 0.001)
+    )
+    assert at_rest["clearance_m"] == pytest.approx(sampled)
+    assert at_rest["velocity_ratio"] == 0.0

@@ -283,6 +283,20 @@ class Predictive:
             p.posture_gain * (goal - q), p.reconfigure_weight * self._shortfall,
         )  # fmt: skip
         dq = self._solved(hessian, gradient, lo, hi, a_rows, b_rows, weights, dq_prev)
+        return self._commanded(robot, state, x_dot, dq, lo, hi, closest)
+
+    def _commanded(
+        self,
+        robot: RobotModel,
+        state: KinematicState,
+        x_dot: np.ndarray,
+        dq: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        closest: tuple[Pairs, int] | None,
+    ) -> Command:
+        """The step's :class:`Command` of ``dq`` (within ``lo``, ``hi``); remembers it as
+        the last command and the share of the task it misses."""
         self._dq_prev = dq
         # the share of the task's linear velocity this command misses (1 at 50 % or more)
         wanted = math.sqrt(float(x_dot[0] ** 2 + x_dot[1] ** 2 + x_dot[2] ** 2))

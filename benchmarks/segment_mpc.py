@@ -36,13 +36,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 from escape_sampling import evaluate  # noqa: E402
 
 from rwoa.control.avoidance import _predictive_kernels as kernels  # noqa: E402
-from rwoa.control.avoidance._predictive_kernels import joint_bounds  # noqa: E402
 from rwoa.control.avoidance.prediction import near_pairs_ahead  # noqa: E402
-from rwoa.control.avoidance.predictive import (  # noqa: E402
-    Predictive,
-    PredictiveParams,
-    acceleration_limits,
-)
+from rwoa.control.avoidance.predictive import Predictive, PredictiveParams  # noqa: E402
 
 SEGMENTS_S = (0.0, 0.05, 0.15, 0.35, 0.65)
 TAIL_S = 0.4  # [s] the held last segment's midpoint after its start
@@ -93,18 +88,11 @@ class SegmentMPC(Predictive):
     def command(self, robot, params, state, q, dt, obstacles, rows, x_dot):
         p = self.predictive
         n, k = robot.dof, self.segments.shape[0]
-        if self._dq_prev is None or self._dq_prev.shape != (n,):
-            self._dq_prev = np.zeros(n)
-            self._home = q.copy()
-            self._ddq_max = acceleration_limits(robot, p)
+        if self._plan is not None and self._plan.shape[1] != n:  # another robot
             self._plan = None
-        dq_prev, home, a_max = self._dq_prev, self._home, self._ddq_max
-        goal = self._posture_goal(robot, q) if p.reconfigure_weight > 0 else home
+        lo, hi, hessian, gradient = self._step_start(robot, params, state, q, dt, x_dot)
         buffer = max(params.position_limit_buffer, p.limit_margin)
-        lo, hi = joint_bounds(
-            q, dq_prev, robot.q_lower, robot.q_upper, robot.dq_max, a_max, buffer, dt
-        )
-        reference = self.reference_plan(dq_prev, dt)
+        reference = self.reference_plan(self._dq_prev, dt)
         a_rows, b_rows, weights = [], [], []  # rows on the plan, soft
         closest = None
         if rows.shape[0]:
@@ -117,11 +105,6 @@ class SegmentMPC(Predictive):
         # the present, self and floor rows act on v_0 only
         a_rows = [a if a.shape[1] == n * k else np.hstack([a, np.zeros((a.shape[0], (k - 1) * n))])
                   for a in a_rows]  # fmt: skip
-        hessian, gradient = kernels.objective(
-            state.ee_jacobian, x_dot, p.orientation_weight, p.posture_gain * (home - q),
-            p.posture_weight, dq_prev, p.smoothing_weight, p.damping,
-            p.posture_gain * (goal - q), p.reconfigure_weight * self._shortfall,
-        )  # fmt: skip
         plan = self._solved_plan(robot, q, lo, hi, buffer, hessian, gradient, reference,
                                  a_rows, b_rows, weights)  # fmt: skip
         if plan is None:  # daqp failed: brake, forget the plan

@@ -258,6 +258,29 @@ class Predictive:
     ) -> Command:
         """The QP's joint velocity (see the module notes); reports the closest present
         pair as ``body``."""
+        lo, hi, hessian, gradient = self._step_start(robot, params, state, q, dt, x_dot)
+        dq_prev = self._dq_prev
+        closest = None
+        a_rows: list[np.ndarray] = []
+        b_rows: list[np.ndarray] = []
+        weights: list[np.ndarray] = []
+        if rows.shape[0]:
+            closest = self._safety_rows(robot, q, dq_prev, obstacles, rows, a_rows, b_rows, weights)
+        self._self_floor_rows(robot, q, dt, a_rows, b_rows, weights)
+        dq = self._solved(hessian, gradient, lo, hi, a_rows, b_rows, weights, dq_prev)
+        return self._commanded(robot, state, x_dot, dq, lo, hi, closest)
+
+    def _step_start(
+        self,
+        robot: RobotModel,
+        params: ControllerParams,
+        state: KinematicState,
+        q: np.ndarray,
+        dt: float,
+        x_dot: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The step's joint-velocity bounds ``(lo, hi)`` and objective ``(H, g)``; at the
+        first step, the last command (rest), the home posture and the acceleration limits."""
         p = self.predictive
         n = robot.dof
         if self._dq_prev is None or self._dq_prev.shape != (n,):
@@ -270,20 +293,12 @@ class Predictive:
             q, dq_prev, robot.q_lower, robot.q_upper, robot.dq_max, self._ddq_max,
             max(params.position_limit_buffer, p.limit_margin), dt,
         )  # fmt: skip
-        closest = None
-        a_rows: list[np.ndarray] = []
-        b_rows: list[np.ndarray] = []
-        weights: list[np.ndarray] = []
-        if rows.shape[0]:
-            closest = self._safety_rows(robot, q, dq_prev, obstacles, rows, a_rows, b_rows, weights)
-        self._self_floor_rows(robot, q, dt, a_rows, b_rows, weights)
         hessian, gradient = kernels.objective(
             state.ee_jacobian, x_dot, p.orientation_weight, p.posture_gain * (home - q),
             p.posture_weight, dq_prev, p.smoothing_weight, p.damping,
             p.posture_gain * (goal - q), p.reconfigure_weight * self._shortfall,
         )  # fmt: skip
-        dq = self._solved(hessian, gradient, lo, hi, a_rows, b_rows, weights, dq_prev)
-        return self._commanded(robot, state, x_dot, dq, lo, hi, closest)
+        return lo, hi, hessian, gradient
 
     def _commanded(
         self,

@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 
 from rwoa import (
     InvalidInput,
@@ -322,3 +324,252 @@ def test_linear_ds_rejects_a_gain_that_overflows():
     with pytest.raises(InvalidInput, match="gain"):
         rwoa.LinearDS([0.0, 0.0, 0.0], gain=1e308)
     assert np.isfinite(rwoa.LinearDS([0.0, 0.0, 0.0], gain=1e6)(np.ones(3))).all()
+
+
+# --- issue 22, part 7: the last raw errors and NaN of the public entries -----------------
+BAD_POSITIONS = [
+    [np.nan, 0.0, 0.0],
+    [0.0, np.inf, 0.0],
+    [1j, 0.0, 0.0],
+    np.array([1.0 + 1.0j, 0.0, 0.0]),  # numpy would drop the imaginary part
+    "abc",
+    ["1", "2", "3"],  # numpy would read the strings as reals
+    [0.0, 0.0],
+    [[0.0, 0.0]],
+    1.0,  # numpy would broadcast a scalar to every axis
+    None,
+]
+
+
+@pytest.mark.parametrize("x", BAD_POSITIONS)
+def test_linear_ds_rejects_positions_that_are_not_finite_real_points(x) -> None:  # noqa: ANN001
+    """``ds(x)`` gave NaN for NaN, inf and None, raw TypeError / ValueError for complex
+    numbers, strings and wrong shapes, and read "1" as 1.0 and 1.0 as (1, 1, 1)."""
+    ds = LinearDS([0.0, 0.0, 0.0], 1.5)
+    with pytest.raises(InvalidInput) as error:
+        ds(x)
+    assert error.value.field == "x"
+
+
+def test_linear_ds_still_takes_points_and_batches() -> None:
+    ds = LinearDS([1.0, 2.0, 3.0], 2.0)
+    np.testing.assert_array_equal(ds([0.0, 0.0, 0.0]), [2.0, 4.0, 6.0])  # lists of reals
+    np.testing.assert_array_equal(ds(np.array([1, 2, 3])), [0.0, 0.0, 0.0])  # integers
+    batch = np.arange(12.0).reshape(2, 2, 3)
+    np.testing.assert_array_equal(ds(batch), -2.0 * (batch - [1.0, 2.0, 3.0]))
+    assert ds(np.zeros((0, 3))).shape == (0, 3)
+
+
+def test_linear_ds_raises_where_a_finite_position_overflows() -> None:
+    """A gain of 1e6 (MAX_GAIN) at 1e303 m gave -inf; the position is finite, so no single
+    field is out of range: NonFiniteResult."""
+    ds = LinearDS([0.0, 0.0, 0.0], 1e6)
+    for x in ([1e303, 0.0, 0.0], np.full((2, 3), -1e303)):
+        with pytest.raises(NonFiniteResult, match="^f\\(x\\): "):
+            with np.errstate(over="ignore", invalid="ignore"):
+                ds(x)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(
+    x=st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_size=3, max_size=3),
+    gain=st.floats(1e-3, 1e6),
+)
+@example(x=[np.nan, 0.0, 0.0], gain=1.0)  # was NaN
+@example(x=[1e303, 0.0, 0.0], gain=1e6)  # was -inf
+@example(x=[1.0, 2.0, 3.0], gain=1.0)
+def test_linear_ds_never_returns_nan(x: list[float], gain: float) -> None:
+    ds = LinearDS([0.1, -0.2, 0.3], gain)
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            velocity = ds(x)
+    except (InvalidInput, NonFiniteResult) as error:
+        assert isinstance(error, NonFiniteResult) or error.field == "x"
+        assert isinstance(error, InvalidInput) or np.isfinite(x).all()
+    else:
+        assert np.isfinite(velocity).all() and np.isfinite(x).all()
+
+
+MODULATION_ENTRIES = (
+    "modulated_velocity", "modulated_velocity_batch", "modulation_terms", "velocity_shift"
+)  # fmt: skip
+
+
+def modulate(entry: str, x: np.ndarray, obstacles) -> np.ndarray:  # noqa: ANN001
+    """The velocity (shift) of one of :mod:`rwoa.modulation`'s public entries at x (3,)."""
+    from rwoa.modulation import functions
+
+    f_x = np.array([1.0, 0.0, 0.0])
+    if entry == "velocity_shift":
+        return functions.velocity_shift(x, obstacles)
+    if entry == "modulation_terms":
+        return functions.modulation_terms(x, f_x, obstacles).velocity
+    if entry == "modulated_velocity_batch":
+        return functions.modulated_velocity_batch(x[None], f_x[None], obstacles)[0]
+    return functions.modulated_velocity(x, f_x, obstacles)
+
+
+@pytest.mark.parametrize("entry", MODULATION_ENTRIES)
+def test_modulation_rejects_centers_beyond_max_position(entry: str) -> None:
+    """A center of 1e300 m (the constructor takes any finite one) spinning at 1e9 rad/s
+    gave NaN near it (w x c overflows), and with_pose's and packed rows' NaN or inf
+    centers gave NaN anywhere; centers within 1e9 m (MAX_POSITION) stay finite."""
+    from rwoa.modulation import pack_obstacles
+    from rwoa.modulation.functions import MAX_POSITION
+
+    spin = {"axes": [1e9] * 3, "angular_velocity": [0.0, 0.0, 1e9]}
+    shape = Obstacle(center=[0.0, 0.0, 0.0], axes=[0.1] * 3)
+    pose = (shape.rotation, np.zeros(3), np.zeros(3))
+    cases = {
+        "constructor 1e300": Obstacle(center=[1e300, 0.0, 0.0], **spin),
+        "constructor 1e10": Obstacle(center=[0.0, -1e10, 0.0], **spin),
+        "with_pose nan": shape.with_pose(np.array([np.nan, 0.0, 0.0]), *pose),
+        "with_pose inf": shape.with_pose(np.array([0.0, 0.0, -np.inf]), *pose),
+        "with_pose 1e300": shape.with_pose(np.array([1e300, 0.0, 0.0]), *pose),
+    }
+    for label, obstacle in cases.items():
+        x = np.nan_to_num(obstacle.center, posinf=0.0, neginf=0.0)  # at the center
+        for index, obstacles in (
+            (0, [obstacle]),
+            (1, (o for o in [shape, obstacle])),
+            (0, pack_obstacles([obstacle])),
+        ):
+            with pytest.raises(InvalidInput) as error:
+                modulate(entry, x, obstacles)
+            assert error.value.field == f"obstacles[{index}].center", label
+            assert "1e+09" in error.value.allowed
+    edge = Obstacle(center=[MAX_POSITION, -MAX_POSITION, 0.0], **spin)
+    assert np.isfinite(modulate(entry, edge.center.copy(), [edge])).all()
+
+
+@pytest.mark.parametrize("entry", MODULATION_ENTRIES)
+def test_modulation_rejects_unchecked_velocities_and_rotations(entry: str) -> None:
+    """with_pose's velocities of 1e308 and NaN rotations gave 1e306 or NaN velocities."""
+    shape = Obstacle(center=[0.0, 0.0, 0.0], axes=[0.1] * 3)
+    zero, eye = np.zeros(3), np.eye(3)
+    cases = {
+        "linear_velocity": shape.with_pose(zero, eye, np.array([1e308, 0.0, 0.0]), zero),
+        "angular_velocity": shape.with_pose(zero, eye, zero, np.array([0.0, np.nan, 0.0])),
+        "rotation": shape.with_pose(zero, np.full((3, 3), np.nan), zero, zero),
+    }
+    for field, obstacle in cases.items():
+        with pytest.raises(InvalidInput) as error:
+            modulate(entry, np.array([0.2, 0.0, 0.0]), [obstacle])
+        assert error.value.field == f"obstacles[0].{field}"
+
+
+@pytest.mark.parametrize("entry", MODULATION_ENTRIES)
+def test_modulation_raises_where_accepted_inputs_overflow(entry: str) -> None:
+    """A point 1e300 m out, an obstacle of smoothing 1e300 (both accepted) spinning at 1e9
+    rad/s: the shift w x x of Eq 11 overflows, and the velocity was NaN."""
+    obstacle = Obstacle(
+        center=[0.0, 0.0, 0.0], axes=[1e9] * 3, angular_velocity=[0, 0, 1e9], smoothing=1e300
+    )
+    with pytest.raises(NonFiniteResult) as error:
+        modulate(entry, np.array([1e300, 1e300, 0.0]), [obstacle])
+    assert error.value.where == entry
+
+
+@settings(max_examples=80, deadline=None, derandomize=True)
+@given(
+    exponent=st.floats(0.0, 308.0),
+    spin=st.floats(-1e9, 1e9),
+    offset=st.floats(-1.0, 1.0),
+)
+@example(exponent=9.0, spin=1e9, offset=0.0)  # the edge: finite
+@example(exponent=300.0, spin=1e9, offset=0.0)  # the reproducer: was NaN
+def test_modulation_never_returns_nan_near_far_centers(
+    exponent: float, spin: float, offset: float
+) -> None:
+    from rwoa import modulated_velocity
+    from rwoa.modulation.functions import MAX_POSITION
+
+    center = np.array([10.0**exponent, -(10.0 ** (exponent / 2)), 0.0])
+    obstacle = Obstacle(center=center, axes=[1e9] * 3, angular_velocity=[0.0, 0.0, spin])
+    x = center * (1.0 + 1e-3 * offset)
+    try:
+        velocity = modulated_velocity(x, [1.0, 0.0, 0.0], [obstacle])
+    except InvalidInput as error:
+        assert error.field == "obstacles[0].center"
+        assert np.abs(center).max() > MAX_POSITION
+    else:
+        assert np.isfinite(velocity).all()
+        assert np.abs(center).max() <= MAX_POSITION
+
+
+@pytest.mark.parametrize("name", [["rwoa"], {"rwoa": 1}, ("rwoa",), 3, None, b"rwoa"])
+def test_make_controller_rejects_a_name_that_is_not_a_string(panda, ds, name) -> None:  # noqa: ANN001
+    """A list or a dict was a raw TypeError (unhashable) from the registry."""
+    from rwoa.methods import method, unregister_method
+
+    for call in (
+        lambda: make_controller(name, panda, ds),
+        lambda: method(name),
+        lambda: unregister_method(name),
+    ):
+        with pytest.raises(InvalidInput, match="^name: ") as error:
+            call()
+        assert "method" in error.value.allowed
+
+
+BAD_JOINTS = ["abc", "0.1", ["0.0"] * 7, Q0.astype(str), Q0 + 0j, Q0[:6], [Q0], None]
+
+
+@pytest.mark.parametrize("name", method_names())
+def test_step_rejects_joints_that_are_not_real_numbers(panda, ds, name: str) -> None:  # noqa: ANN001
+    """``q = "abc"`` was a raw ValueError from np.ascontiguousarray; strings of numbers
+    were read as reals, and complex joints lost their imaginary part silently."""
+    controller = make_controller(name, panda, ds)
+    for q in BAD_JOINTS:
+        with pytest.raises(InvalidInput, match="^q: ") as error:
+            controller.step(q, 0.0, [], DT)
+        assert "7 finite joint positions" in error.value.allowed
+        assert controller.last is None and controller.reference is None
+    # a list of reals and a strided view still pass the full check
+    expected = make_controller(name, panda, ds).step(Q0, 0.0, [], DT)
+    for q in (Q0.tolist(), np.repeat(Q0, 2)[::2]):
+        controller.reset()
+        np.testing.assert_array_equal(controller.step(q, 0.0, [], DT), expected)
+
+
+@pytest.mark.parametrize("name", method_names())
+def test_step_takes_obstacles_from_any_iterable(panda, ds, name: str) -> None:  # noqa: ANN001
+    """A generator was a raw TypeError (``len``) from the pair distances of rwoa, apf, neo
+    and predictive, and dict values one from neo (``obstacles[i]``); each is read once at
+    the step's entry and gives the list's commands, bit for bit."""
+    ee = panda.ee_position(Q0)  # obstacles 4.5 and 9 cm from the hand, one moving
+    obstacles = [
+        Obstacle(center=ee + [0.0, 0.2, 0.0], axes=[0.05] * 3, linear_velocity=[0, -0.1, 0]),
+        Obstacle(center=ee + [0.0, -0.25, 0.0], axes=[0.05] * 3),
+    ]
+    reference = make_controller(name, panda, ds)
+    controllers = {
+        kind: make_controller(name, panda, ds)
+        for kind in ("generator", "dict values", "map", "array", "tuple")
+    }
+    q = Q0.copy()
+    for k in range(3):
+        t = k * DT
+        expected = reference.step(q, t, obstacles, DT)
+        given_as = {
+            "generator": (o for o in obstacles),
+            "dict values": dict(enumerate(obstacles)).values(),
+            "map": map(lambda o: o, obstacles),
+            "array": np.array(obstacles, dtype=object),
+            "tuple": tuple(obstacles),
+        }
+        for kind, controller in controllers.items():
+            dq = controller.step(q, t, given_as[kind], DT)
+            np.testing.assert_array_equal(dq, expected, err_msg=kind)
+            assert np.isfinite(dq).all()
+        q = q + expected * DT
+    if name in ("rwoa", "apf", "neo", "predictive"):  # their strategies read the pairs
+        assert reference.last.body is not None
+    empty = make_controller(name, panda, ds).step(Q0, 0.0, (o for o in ()), DT)
+    np.testing.assert_array_equal(empty, make_controller(name, panda, ds).step(Q0, 0.0, [], DT))
+    for bad, field in ((5, "obstacles"), (None, "obstacles"), (obstacles[0], "obstacles")):
+        with pytest.raises(InvalidInput) as error:
+            make_controller(name, panda, ds).step(Q0, 0.0, bad, DT)
+        assert error.value.field == field
+    with pytest.raises(InvalidInput, match="rwoa.Obstacle"):
+        make_controller(name, panda, ds).step(Q0, 0.0, (o for o in ["not an obstacle"]), DT)

@@ -77,10 +77,10 @@ def method_names() -> tuple[str, ...]:
 
 def method(name: str) -> Method:
     """The registered method ``name``; InvalidInput naming the known ones otherwise."""
-    try:
-        return _REGISTRY[name]
-    except KeyError:
-        raise InvalidInput("name", name, f"one of {list(_REGISTRY)}") from None
+    entry = _REGISTRY.get(name) if isinstance(name, str) else None  # a list: unhashable
+    if entry is None:
+        raise InvalidInput("name", name, f"a method name, one of {list(_REGISTRY)}")
+    return entry
 
 
 def register_method(
@@ -122,7 +122,7 @@ def checked_catch_up(value: Any) -> float:
 
 def unregister_method(name: str) -> None:
     """Remove a user's method registered with :func:`register_method`."""
-    if name not in _REGISTRY or name in {m.name for m in _BUILT_IN}:
+    if not isinstance(name, str) or name not in _REGISTRY or name in {m.name for m in _BUILT_IN}:
         raise InvalidInput(
             "name", name, f"a user's method, one of {method_names()[len(_BUILT_IN) :]}"
         )

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import importlib
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -41,7 +41,7 @@ from rwoa.control.params import ControllerParams
 from rwoa.control.strategy import AvoidanceStrategy
 from rwoa.ds.base import DynamicalSystem, LinearDS
 from rwoa.errors import InvalidInput, NonFiniteResult
-from rwoa.modulation import DEFAULT_ESCAPE_SPEED, obstacle_rows
+from rwoa.modulation import DEFAULT_ESCAPE_SPEED, PackedObstacles, obstacle_rows
 from rwoa.obstacles import Obstacle
 from rwoa.rotations import as_rotation_matrix
 
@@ -165,9 +165,10 @@ class WholeBodyController:
         return distance_range > 0 or needs.pairs, distance_range, needs.pairs
 
     # ------------------------------------------------------------------------------------
-    def step(self, q: np.ndarray, t: float, obstacles: Sequence[Obstacle], dt: float) -> np.ndarray:
+    def step(self, q: np.ndarray, t: float, obstacles: Iterable[Obstacle], dt: float) -> np.ndarray:
         """Joint-velocity command (n,) [rad/s] for measured joints ``q`` (n,) at time ``t``
-        [s], with obstacle snapshots at ``t``, for a control period ``dt`` [s].
+        [s], with obstacle snapshots at ``t`` (a list, a tuple or any iterable, read
+        once), for a control period ``dt`` [s].
 
         ``t`` must be a finite real number; it is the time the snapshots belong to and
         may go backward (a restarted clock): the step integrates its reference over
@@ -195,10 +196,13 @@ class WholeBodyController:
             and q.dtype is _FLOAT64
             and q.shape == self._q_shape
             and q.flags.c_contiguous
-        ):  # the fast check failed: the full one
-            q = np.ascontiguousarray(q, dtype=float)
-            if q.shape != (robot.dof,) or not np.isfinite(q).all():
-                raise InvalidInput("q", q, f"{robot.dof} finite joint positions [rad]")
+        ):  # the fast check failed: the full one (strings and complex numbers are not reals)
+            try:
+                q = np.ascontiguousarray(finite_array("q", q, (robot.dof,)))
+            except InvalidInput:
+                raise InvalidInput(
+                    "q", q, f"{robot.dof} finite joint positions [rad], real numbers"
+                ) from None
         try:
             dt_is_valid = dt > 0 and math.isfinite(dt)
         except TypeError:  # a str, a complex, None
@@ -206,6 +210,8 @@ class WholeBodyController:
         if not dt_is_valid:
             raise InvalidInput("dt", dt, "a finite control period > 0 [s], a real number")
         dt = float(dt)
+        if type(obstacles) is not list and type(obstacles) is not tuple:
+            obstacles = _snapshots(obstacles)  # any iterable, read once
         if self._distances_of is not p:  # first step, or the params were replaced
             self._distances = self._distance_request(p)
             self._distances_of = p
@@ -354,6 +360,20 @@ def _check_finite(dq: np.ndarray, vectors: np.ndarray, scale: float, rows: np.nd
         "inputs are each within their allowed ranges, but their combination leaves the "
         "float range: e.g. obstacle axes or velocities near its ends)",
     )
+
+
+def _snapshots(obstacles: Iterable[Obstacle]) -> Sequence[Obstacle]:
+    """Obstacle snapshots given as any iterable (a generator, a dict's values) as a tuple,
+    read once, for the step's several passes; a single Obstacle and a PackedObstacles are
+    returned as they are (obstacle_rows tells them apart)."""
+    if isinstance(obstacles, Obstacle | PackedObstacles):
+        return obstacles  # type: ignore[return-value]
+    try:
+        return tuple(obstacles)
+    except TypeError:  # not iterable
+        raise InvalidInput(
+            "obstacles", obstacles, "a sequence or iterable of rwoa.Obstacle"
+        ) from None
 
 
 def _anchored(reference: np.ndarray) -> np.ndarray:

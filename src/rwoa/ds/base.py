@@ -6,6 +6,7 @@ A DS maps positions ``x`` of shape ``(..., d)`` to velocities ``x_dot`` of the s
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
@@ -13,7 +14,9 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from rwoa._validate import finite_array, points
-from rwoa.errors import InvalidInput
+from rwoa.errors import InvalidInput, NonFiniteResult
+
+_FLOAT64 = np.dtype(np.float64)
 
 
 @runtime_checkable
@@ -69,8 +72,31 @@ class LinearDS:
         object.__setattr__(self, "_matrix", matrix)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        x = np.asarray(x, dtype=float)
-        return -(x - self.attractor) @ self._matrix.T
+        """``-A (x - x*)`` at finite real positions ``x`` (..., d) [m] -> (..., d) [m/s].
+
+        Raises:
+            InvalidInput: ``x`` is not finite, not real (strings, complex numbers) or not
+                of shape (..., d).
+            NonFiniteResult: ``x`` is finite but the velocity overflows (``|x - x*|``
+                near the end of the float range).
+        """
+        d = self.attractor.size
+        if not (type(x) is np.ndarray and x.dtype is _FLOAT64 and x.shape[-1:] == (d,)):
+            x = points("x", x, d)  # NaN and inf are caught below, from the velocity
+        velocity = -(x - self.attractor) @ self._matrix.T
+        # one point: a sum is finite only if every term is (0.1 us against 1 us for numpy)
+        if velocity.ndim == 1 and math.isfinite(sum(velocity.tolist())):
+            return velocity
+        if not np.isfinite(velocity).all():
+            finite_array("x", x)  # raises for a NaN or inf in x
+            offset = float(np.max(np.abs(x - self.attractor)))
+            raise NonFiniteResult(
+                "f(x)",
+                "LinearDS",
+                f"x is finite, but |x - attractor| = {offset:g} m times "
+                f"gains up to {np.max(np.abs(self._matrix)):g} 1/s overflows",
+            )
+        return velocity
 
 
 @dataclass(frozen=True)

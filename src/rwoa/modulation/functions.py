@@ -6,22 +6,90 @@ Points are ``(..., 3)`` arrays, batch axes first.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from typing import NamedTuple
 
 import numpy as np
 
+from rwoa import _layout
+from rwoa._layout import ANGULAR_VELOCITY, CENTER, LINEAR_VELOCITY, ROTATION
+from rwoa._numba import drop_stale_cache, jit
 from rwoa._validate import finite_array, nonnegative_scalar, points
-from rwoa.errors import InvalidInput
+from rwoa.errors import InvalidInput, NonFiniteResult
 from rwoa.modulation import _kernels
 from rwoa.modulation.rows import PackedObstacles, obstacle_rows
-from rwoa.obstacles import Obstacle
+from rwoa.obstacles import MAX_SPEED, Obstacle
 
 DEFAULT_ESCAPE_SPEED = 0.1
 """Default floor [m/s] of the escape speed inside a margin (see :mod:`rwoa.modulation`)."""
 
+MAX_POSITION = 1e9
+"""[m]: the largest ``|c_i|`` of an obstacle center that the modulation accepts, as
+large as the largest semi-axis (``rwoa.obstacles.AXIS_RANGE``). A center of 1e300 m
+spinning at 1e9 rad/s gave NaN velocities at points near it (``w x c`` of Eq 11
+overflows); centers from ``Obstacle.with_pose`` or packed rows may be anything, NaN
+included."""
+
 Obstacles = Iterable[Obstacle] | PackedObstacles
 """N obstacle snapshots in the order of the product of Eq 10, or their pack_obstacles."""
+
+
+# --- the obstacles' poses, checked: the one part of a row no constructor checks ----------
+
+
+@jit
+def _first_bad_pose(rows: np.ndarray, max_position: float, max_speed: float) -> int:
+    """The first obstacle of ``rows`` (N, ROW_SIZE) whose center is not within
+    ``max_position`` [m], whose rotation is not finite or whose velocities are not within
+    ``max_speed`` (NaN is in no range); -1 for none. 0.2 us for 10 rows, against 1.4 us
+    for numpy's ``abs`` and ``max`` of the centers alone (loaded 2-core project machine)."""
+    for k in range(rows.shape[0]):
+        for i in range(3):
+            if not (
+                abs(rows[k, CENTER + i]) <= max_position
+                and abs(rows[k, LINEAR_VELOCITY + i]) <= max_speed
+                and abs(rows[k, ANGULAR_VELOCITY + i]) <= max_speed
+            ):
+                return k
+        for i in range(9):
+            if not math.isfinite(rows[k, ROTATION + i]):
+                return k
+    return -1
+
+
+def _checked_rows(obstacles: Obstacles) -> np.ndarray:
+    """The kernels' rows of ``obstacles`` (:func:`obstacle_rows`), their poses checked:
+    :class:`InvalidInput` naming the first obstacle's field that is out of range."""
+    rows = obstacle_rows(obstacles)
+    k = _first_bad_pose(rows, MAX_POSITION, MAX_SPEED)
+    if k < 0:
+        return rows
+    row = rows[k]
+    for name, column, bound, unit in (
+        ("center", CENTER, MAX_POSITION, "m"),
+        ("linear_velocity", LINEAR_VELOCITY, MAX_SPEED, "m/s"),
+        ("angular_velocity", ANGULAR_VELOCITY, MAX_SPEED, "rad/s"),
+    ):
+        values = row[column : column + 3]
+        if not np.all(np.abs(values) <= bound):
+            raise InvalidInput(
+                f"obstacles[{k}].{name}",
+                values,
+                f"3 finite values of magnitude <= {bound:g} [{unit}]",
+            )
+    raise InvalidInput(
+        f"obstacles[{k}].rotation", row[ROTATION : ROTATION + 9], "a finite rotation matrix"
+    )
+
+
+def _not_finite(field: str, where: str) -> NonFiniteResult:
+    return NonFiniteResult(
+        field,
+        where,
+        "x, f_x and the obstacles are each within their ranges, but together they leave "
+        "the float range (e.g. |x| or |f_x| near 1e308, or a smoothing rho of 1e300)",
+    )
 
 
 # --- Eq 3 -------------------------------------------------------------------------------
@@ -37,15 +105,23 @@ def modulated_velocity(
 
     ``M(x) (f_x - s(x)) + s(x)`` with the combined matrix of Eq 10 and the shift of
     Eq 11, plus the escape velocity on or inside a margin (:mod:`rwoa.modulation`).
-    Always finite for finite inputs. The first call in a process compiles the kernel or
-    loads it from the disk cache: call it once before a real-time loop starts.
+    The first call in a process compiles the kernel or loads it from the disk cache:
+    call it once before a real-time loop starts.
 
     Args:
         x: End-effector position [m], (3,).
         f_x: Original DS velocity at ``x`` [m/s], (3,).
         obstacles: Obstacle snapshots (packed with one array call), or their
-            :func:`pack_obstacles`. Empty: returns ``f_x``.
+            :func:`pack_obstacles`; any iterable. Empty: returns ``f_x``.
         escape_speed: Floor [m/s] of the escape speed inside a margin, >= 0.
+
+    Raises:
+        InvalidInput: ``x`` or ``f_x`` is not a finite (3,) vector, or an obstacle's pose
+            is out of range: its center beyond ``MAX_POSITION`` (1e9 m), a velocity beyond
+            ``MAX_SPEED`` or a rotation not finite (``Obstacle.with_pose`` and packed rows
+            do not check theirs). The same for every function of this module.
+        NonFiniteResult: inputs within their ranges gave a velocity that is not finite
+            (``|x|`` or ``|f_x|`` near the end of the float range).
     """
     try:
         x = np.ascontiguousarray(x, dtype=float)
@@ -57,14 +133,18 @@ def modulated_velocity(
         raise InvalidInput("x", x, "a position of shape (3,)")
     if f_x.shape != (3,):
         raise InvalidInput("f_x", f_x, "a velocity of shape (3,)")
-    rows = obstacle_rows(obstacles)
+    rows = _checked_rows(obstacles)
     escape_speed = nonnegative_scalar("escape_speed", escape_speed)
     try:
-        return _kernels.modulate_point(x, f_x, rows, escape_speed)
+        velocity = _kernels.modulate_point(x, f_x, rows, escape_speed)
     except ValueError:  # the kernel found a non-finite input: name it
         finite_array("x", x)
         finite_array("f_x", f_x)
         raise
+    # a sum is finite only if every term is (0.1 us); one that overflowed is checked again
+    if not math.isfinite(sum(velocity.tolist())) and not np.isfinite(velocity).all():
+        raise _not_finite("velocity", "modulated_velocity")
+    return velocity
 
 
 def modulated_velocity_batch(
@@ -78,11 +158,14 @@ def modulated_velocity_batch(
     f_x = points("f_x", f_x)
     if f_x.shape != x.shape:
         raise InvalidInput("f_x", f_x.shape, f"the shape of x, {x.shape}")
-    rows = obstacle_rows(obstacles)
+    rows = _checked_rows(obstacles)
     escape_speed = nonnegative_scalar("escape_speed", escape_speed)
     flat_x = np.array(x.reshape(-1, 3), order="C")  # a writable C array: one specialization
     flat_f = np.array(f_x.reshape(-1, 3), order="C")
-    return _kernels.modulate_points(flat_x, flat_f, rows, escape_speed).reshape(x.shape)
+    velocity = _kernels.modulate_points(flat_x, flat_f, rows, escape_speed)
+    if not np.isfinite(velocity).all():
+        raise _not_finite("velocity", "modulated_velocity_batch")
+    return velocity.reshape(x.shape)
 
 
 class ModulationTerms(NamedTuple):
@@ -112,7 +195,7 @@ def modulation_terms(
     kernel of :func:`modulated_velocity` (whose velocity it returns to the last bit)."""
     x = finite_array("x", x, (3,))
     f_x = finite_array("f_x", f_x, (3,))
-    rows = obstacle_rows(obstacles)
+    rows = _checked_rows(obstacles)
     escape_speed = nonnegative_scalar("escape_speed", escape_speed)
     if len(rows) == 0:
         return ModulationTerms(
@@ -131,6 +214,8 @@ def modulation_terms(
     work, (velocity, shift, escape) = _kernels.terms(
         np.ascontiguousarray(x), np.ascontiguousarray(f_x), rows, escape_speed
     )
+    if not np.isfinite(velocity).all():
+        raise _not_finite("velocity", "modulation_terms")
     normals = work[_kernels.NORMAL : _kernels.NORMAL + 3].T.copy()  # (N, 3)
     radial, tangential = work[_kernels.RADIAL], work[_kernels.TANGENTIAL]
     matrices = _matrices(normals, radial, tangential)
@@ -247,7 +332,13 @@ def velocity_shift(x: np.ndarray, obstacles: Obstacles) -> np.ndarray:
     :func:`obstacle_weights`. Zero without obstacles.
     """
     x = points("x", x)
-    rows = obstacle_rows(obstacles)
+    rows = _checked_rows(obstacles)
     if len(rows) == 0:
         return np.zeros_like(x)
-    return _kernels.shifts(np.array(x.reshape(-1, 3), order="C"), rows).reshape(x.shape)
+    shift = _kernels.shifts(np.array(x.reshape(-1, 3), order="C"), rows)
+    if not np.isfinite(shift).all():
+        raise _not_finite("shift", "velocity_shift")
+    return shift.reshape(x.shape)
+
+
+drop_stale_cache(__file__, _first_bad_pose, (_layout,))

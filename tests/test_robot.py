@@ -49,7 +49,8 @@ def unit(robot, i):
 # --- named robots and attributes ---------------------------------------------------------
 def test_list_robots_describes_each_named_robot():
     robots = {info.name: info for info in list_robots()}
-    assert set(robots) == {"panda", "talos_left_arm"}
+    assert set(robots) == {"fr3", "panda", "talos_left_arm"}
+    assert robots["fr3"].dof == 7 and robots["fr3"].ee_frame == "panda_hand"
     assert robots["panda"].dof == 7 and robots["panda"].ee_frame == "panda_hand"
     assert robots["talos_left_arm"].dof == 7
     assert all(info.description for info in robots.values())

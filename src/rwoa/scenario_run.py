@@ -70,7 +70,7 @@ def run_scenario(
     obstacles through a faulty sensor and a tracker (:mod:`rwoa.faults`); the metrics
     then also hold ``faults`` (every field) and ``watchdog_steps``.
     """
-    from rwoa.sim import compute_metrics, run_episode, save_trajectory, write_metrics
+    from rwoa.sim import compute_metrics, run_episode
 
     scenario = as_scenario(scenario, robot)
     robot = scenario.load_robot() if robot is None else robot
@@ -100,27 +100,53 @@ def run_scenario(
     if faults is not None:
         metrics.update(faults=faults.to_dict(), watchdog_steps=episode.watchdog_steps)
     if out_dir is not None:
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        write_metrics(out / "metrics.json", metrics)
-        save_trajectory(out / "trajectory.npz", episode)
-        if plots:
-            from rwoa.viz.plots import plot_episode
-
-            plot_episode(
-                episode,
-                out / "episode.png",
-                d_m=params.critical_distance,
-                d_i=params.influence_distance,
-            )
-        from rwoa.replay.outputs import REPLAY_FILE, record_scene
-
-        record_scene(out, scenario, setup, params)
-        if replay:
-            from rwoa.replay.html import write_replay
-
-            write_replay(out, out / REPLAY_FILE)
+        write_run_outputs(out_dir, episode, metrics, scenario, setup, params, plots, replay)
     return RunResult(metrics, episode)
 
 
-__all__ = ["RunResult", "as_scenario", "load", "run_scenario", "scenario_params"]
+def write_run_outputs(
+    out_dir: str | Path,
+    episode: Episode,
+    metrics: dict[str, Any],
+    scenario: Scenario,
+    setup: Any,
+    params: ControllerParams,
+    plots: bool = True,
+    replay: bool = True,
+) -> Path:
+    """Write what ``rwoa run`` writes into ``out_dir``: ``metrics.json``,
+    ``trajectory.npz``, ``replay_scene.json``, (``plots``) ``episode.png`` and (``replay``)
+    ``replay.html``. ``rwoa drive`` writes the same from the robot's reported joints."""
+    from rwoa.sim import save_trajectory, write_metrics
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_metrics(out / "metrics.json", metrics)
+    save_trajectory(out / "trajectory.npz", episode)
+    if plots:
+        from rwoa.viz.plots import plot_episode
+
+        plot_episode(
+            episode,
+            out / "episode.png",
+            d_m=params.critical_distance,
+            d_i=params.influence_distance,
+        )
+    from rwoa.replay.outputs import REPLAY_FILE, record_scene
+
+    record_scene(out, scenario, setup, params)
+    if replay:
+        from rwoa.replay.html import write_replay
+
+        write_replay(out, out / REPLAY_FILE)
+    return out
+
+
+__all__ = [
+    "RunResult",
+    "write_run_outputs",
+    "as_scenario",
+    "load",
+    "run_scenario",
+    "scenario_params",
+]

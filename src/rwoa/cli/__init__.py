@@ -13,14 +13,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from rwoa.cli import bench, learn_ds, paper, replay, robots, run, scenarios
+from rwoa.cli import bench, drive, learn_ds, paper, replay, robots, run, scenarios
 from rwoa.cli._common import Command
 from rwoa.cli.learn_ds import learn_ds_command
 from rwoa.errors import RwoaError
 
 __all__ = ["COMMANDS", "build_parser", "learn_ds_command", "main"]
 
-COMMANDS: tuple[Command, ...] = (robots, scenarios, run, replay, paper, bench, learn_ds)
+COMMANDS: tuple[Command, ...] = (robots, scenarios, run, drive, replay, paper, bench, learn_ds)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -54,6 +54,29 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _WORLD = pin.ReferenceFrame.WORLD
 
 
+_LIMIT_FIELDS = {
+    "q_lower": "lowerPositionLimit",
+    "q_upper": "upperPositionLimit",
+    "dq_max": "velocityLimit",
+}
+
+
+def _replace_limits(
+    model: pin.Model, limits: Mapping[str, Sequence[float]] | None, dof: int
+) -> None:
+    """Set the reduced ``model``'s joint limits from ``limits`` (see ``from_urdf``)."""
+    if limits is None:
+        return
+    for key, values in limits.items():
+        if key not in _LIMIT_FIELDS:
+            raise InvalidInput("limits", key, f"keys among {sorted(_LIMIT_FIELDS)}")
+        array = finite_array(f"limits[{key!r}]", values, (dof,))
+        setattr(model, _LIMIT_FIELDS[key], array)
+    lower, upper = np.array(model.lowerPositionLimit), np.array(model.upperPositionLimit)
+    if np.any(lower >= upper) or np.any(np.array(model.velocityLimit) <= 0.0):
+        raise InvalidInput("limits", dict(limits), "q_lower < q_upper and dq_max > 0 per joint")
+
+
 class RobotModel:
     """A redundant arm: the controlled joints of a URDF, the others locked.
 
@@ -171,6 +194,7 @@ class RobotModel:
         name: str | None = None,
         merge_capsules: bool = True,
         mesh_tolerance: float = 1e-3,
+        limits: Mapping[str, Sequence[float]] | None = None,
     ) -> RobotModel:
         """Load a URDF, keep ``joints`` (in this order) and lock all others.
 
@@ -190,6 +214,10 @@ class RobotModel:
             name: Robot name (default: the URDF's).
             merge_capsules: Merge cylinder + end-sphere triples into capsules (same set).
             mesh_tolerance: Largest error [m] of the mesh used for ``p > 1`` obstacles.
+            limits: Joint limits that replace the URDF's, for a robot whose datasheet
+                differs from its URDF (e.g. the FR3 on the Panda's kinematics): any of
+                ``q_lower``, ``q_upper`` [rad or m] and ``dq_max`` [rad/s or m/s], each
+                (n,) in the order of ``joints``.
         """
         urdf_path = str(Path(urdf_path).resolve())
         if not Path(urdf_path).is_file():
@@ -258,6 +286,7 @@ class RobotModel:
         ee_links_t, body_links_t = portions(
             model, collision_model, urdf_path, ee_frame, ee_links, body_links
         )
+        _replace_limits(model, limits, len(joints))
         lower = np.array(model.lowerPositionLimit)
         upper = np.array(model.upperPositionLimit)
         if q_default is None:

@@ -7,6 +7,12 @@ network).
   hand, so clearances are conservative). EE point: ``panda_hand`` + 0.1034 m along its
   z axis, Franka's default TCP (the centre between the fingertip pads; it is also the
   URDF's ``panda_hand_tcp`` link). ``q_default`` is the SRDF ``default`` (ready) pose.
+* ``fr3``: Franka Research 3. Its kinematic chain is the Panda's (Franka publishes the
+  same Denavit-Hartenberg table for both, and franky-sim's FR3 reports the Panda's
+  ``O_T_EE`` to 1e-6 m, ``tests/test_franka.py``), so the model is the Panda's URDF and
+  primitive collision shapes above, with the FR3's joint limits from Franka's datasheet
+  ("Robot and interface specifications", FR3: position, velocity, acceleration and jerk
+  limits per joint; :data:`FRANKA_LIMITS`). EE point and ``q_default`` as the Panda's.
 * ``talos_left_arm``: PAL Talos, ``talos_data/robots/talos_reduced.urdf`` with the base
   fixed, reduced to ``arm_left_1..7_joint`` (7 DoF) or, with ``with_torso=True``,
   ``torso_1_joint, torso_2_joint`` + the arm (9 DoF, the paper's humanoid-arm-plus-torso
@@ -29,6 +35,39 @@ from rwoa.errors import InvalidInput
 from rwoa.robot.model import RobotModel
 
 _DATA_SUBDIR = Path("share") / "example-robot-data" / "robots"
+
+
+class FrankaLimits(NamedTuple):
+    """One Franka arm's joint limits from its datasheet, joints 1-7."""
+
+    q_lower: tuple[float, ...]  # [rad]
+    q_upper: tuple[float, ...]  # [rad]
+    dq_max: tuple[float, ...]  # [rad/s]
+    ddq_max: tuple[float, ...]  # [rad/s^2]
+    dddq_max: tuple[float, ...]  # [rad/s^3]
+
+
+FRANKA_LIMITS = {
+    # Franka Control Interface documentation, "Limits for Panda"
+    "panda": FrankaLimits(
+        q_lower=(-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973),
+        q_upper=(2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973),
+        dq_max=(2.1750, 2.1750, 2.1750, 2.1750, 2.6100, 2.6100, 2.6100),
+        ddq_max=(15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0),
+        dddq_max=(7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0),
+    ),
+    # Franka Research 3 datasheet, "Joint space limits" (the position limits are the
+    # datasheet's, narrower than the FR3 URDF's mechanical ones)
+    "fr3": FrankaLimits(
+        q_lower=(-2.7437, -1.7837, -2.9007, -3.0421, -2.8065, 0.5445, -3.0159),
+        q_upper=(2.7437, 1.7837, 2.9007, -0.1518, 2.8065, 4.5169, 3.0159),
+        dq_max=(2.62, 2.62, 2.62, 2.62, 5.26, 4.18, 5.26),
+        ddq_max=(10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0),
+        dddq_max=(5000.0, 5000.0, 5000.0, 5000.0, 5000.0, 5000.0, 5000.0),
+    ),
+}
+"""Datasheet joint limits of the Franka arms by robot name (the driver's command shaping,
+:mod:`rwoa.hardware.shaping`, and ``predictive``'s acceleration limits read them)."""
 
 
 class RobotInfo(NamedTuple):
@@ -117,9 +156,19 @@ def panda(finger_opening: float = 0.04, **options: Any) -> RobotModel:
             "panda_finger_joint2": finger_opening,
         },
         ee_offset=options.pop("ee_offset", (0.0, 0.0, 0.1034)),
-        name="panda",
+        name=options.pop("name", "panda"),
         **options,
     )
+
+
+def fr3(finger_opening: float = 0.04, **options: Any) -> RobotModel:
+    """Franka Research 3, 7 DoF (see the module notes)."""
+    limits = FRANKA_LIMITS["fr3"]
+    options.setdefault(
+        "limits", {"q_lower": limits.q_lower, "q_upper": limits.q_upper, "dq_max": limits.dq_max}
+    )
+    options.setdefault("name", "fr3")
+    return panda(finger_opening, **options)
 
 
 def talos_left_arm(with_torso: bool = False, **options: Any) -> RobotModel:
@@ -153,6 +202,13 @@ _ROBOTS: dict[str, tuple[Callable[..., RobotModel], int, str, str]] = {
         "Franka Emika Panda, primitive collision shapes, fingers locked open; "
         "EE 0.1034 m past the hand (TCP)",
     ),
+    "fr3": (
+        fr3,
+        7,
+        "panda_hand",
+        "Franka Research 3: the Panda's kinematics and collision shapes with the FR3's "
+        "datasheet joint limits; EE 0.1034 m past the hand (TCP)",
+    ),
     "talos_left_arm": (
         talos_left_arm,
         7,
@@ -182,4 +238,11 @@ def load_robot(name: str, **options: Any) -> RobotModel:
         raise InvalidInput("options", options, f"keywords accepted by {name}: {exc}") from exc
 
 
-__all__ = ["RobotInfo", "list_robots", "load_robot", "robot_data_dir"]
+__all__ = [
+    "FRANKA_LIMITS",
+    "FrankaLimits",
+    "RobotInfo",
+    "list_robots",
+    "load_robot",
+    "robot_data_dir",
+]

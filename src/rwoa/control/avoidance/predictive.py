@@ -61,13 +61,14 @@ from rwoa.control.params import ControllerParams
 from rwoa.control.strategy import Command, DistanceNeeds
 from rwoa.errors import InvalidInput
 from rwoa.obstacles import Obstacle
+from rwoa.robot.robots import FRANKA_LIMITS
 
 if TYPE_CHECKING:
     from rwoa.robot.model import CriticalPoint, KinematicState, RobotModel
 
-ACCELERATION_LIMITS = {"panda": (15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0)}
-"""Joint acceleration limits [rad/s^2] by robot name: the Panda's from Franka's
-datasheet (Franka Control Interface, "Limits for Panda"). URDFs carry none."""
+ACCELERATION_LIMITS = {name: limits.ddq_max for name, limits in FRANKA_LIMITS.items()}
+"""Joint acceleration limits [rad/s^2] by robot name: the Panda's and the FR3's from
+Franka's datasheets (:data:`rwoa.robot.robots.FRANKA_LIMITS`). URDFs carry none."""
 SELF_SPEED_BOUND = 4.0
 """[m/s]: a bound on the speed of any point of the arm (the Panda's joint velocity
 limits give at most ~3.5 m/s at the fingertips); used to skip the self and floor check

@@ -110,8 +110,14 @@ def test_a_good_message_is_an_observation_on_the_drive_clock():
         (_message(center=None), "malformed"),
         (_message(t="now"), "malformed"),
         (_message(t=True), "malformed"),
-        (b'{"schema": "rwoa.observation/1", "id": "sphere", "t": NaN, "center": [0, 0, 0]}', "non_finite"),
-        (b'{"schema": "rwoa.observation/1", "id": "sphere", "t": 1, "center": [0, Infinity, 0]}', "non_finite"),
+        (
+            b'{"schema": "rwoa.observation/1", "id": "sphere", "t": NaN, "center": [0, 0, 0]}',
+            "non_finite",
+        ),
+        (
+            b'{"schema": "rwoa.observation/1", "id": "sphere", "t": 1, "center": [0, Infinity, 0]}',
+            "non_finite",
+        ),
         (_message(linear_velocity=[1e300, 0, 0]), "invalid"),
         (_message(quat_wxyz=[0, 0, 0, 0]), "invalid"),
         (_message(covariance=[[1, 0, 0], [0, -1, 0], [0, 0, 1]]), "invalid"),

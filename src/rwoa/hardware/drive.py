@@ -200,8 +200,18 @@ def drive_report(
         "controller_errors": loop.step_errors,
         "feed": loop.source.stats.to_dict(),
         "run_started": loop.run_start_s is not None,
+        "newest_observation_run_s": _run_time(loop, loop.newest_observation_s),
+        "stale_after_s": loop.tracker.params.stale_after_s,
+        "braking_time_s": loop.shaper.braking_time_s(from_full_speed=True),
         "run_duration_s": _run_duration(loop),
     }
+
+
+def _run_time(loop: DriveLoop, drive_time: float) -> float | None:
+    """A drive time [s] on the run's clock (None before the run or without data)."""
+    if loop.run_start_s is None or not np.isfinite(drive_time):
+        return None
+    return float(drive_time - loop.run_start_s)
 
 
 def _run_duration(loop: DriveLoop) -> float | None:

@@ -82,7 +82,7 @@ class DriveSettings:
     start_tolerance_rad: float = 2e-3
     move_timeout_s: float = 3.0
     feed_timeout_s: float = 5.0
-    rest_speed_radps: float = 0.005
+    rest_speed_radps: float = 0.02
     rest_timeout_s: float = 1.0
 
     def __post_init__(self) -> None:
@@ -187,6 +187,7 @@ class DriveLoop:
         self._stop_requested: str | None = None
         self._stop_start_s: float | None = None
         self.origin_unix_s = 0.0
+        self.newest_observation_s = -float("inf")  # drive time of the newest data [s]
 
     # --- outside the cycle ----------------------------------------------------------------
     def start(self, origin_unix_s: float) -> None:
@@ -246,6 +247,7 @@ class DriveLoop:
             log.count += 1
         observations = self.source.poll(now)
         if observations:
+            self.newest_observation_s = max(self.newest_observation_s, observations[-1].t)
             self._observed(row, observations)
         elif row > 0:
             log.observed_center[row] = log.observed_center[row - 1]

@@ -133,10 +133,12 @@ class CommandShaper:
             and np.all(np.abs(self.acceleration) * self.period_s < tolerance)
         )
 
-    def braking_time_s(self) -> float:
-        """An upper bound [s] on the time to rest from the current command."""
+    def braking_time_s(self, from_full_speed: bool = False) -> float:
+        """An upper bound [s] on the time to rest from the current command (or, with
+        ``from_full_speed``, from any command within the limits)."""
         ramp = float(np.max(self.ddq_max / self.dddq_max))
-        return float(np.max(np.abs(self.velocity) / self.ddq_max)) + 2.0 * ramp + 0.01
+        speed = self.dq_max if from_full_speed else np.abs(self.velocity)
+        return float(np.max(speed / self.ddq_max)) + 2.0 * ramp + 0.01
 
 
 __all__ = ["CommandShaper"]

@@ -151,3 +151,53 @@ def test_a_feed_that_stops_mid_run_brings_the_arm_to_rest(tmp_path):
     assert t[-1] <= deadline + 1.0  # motion_finished once at rest (1 s at most after)
     after = speed[t >= deadline]
     assert after.size > 0 and np.median(after) < 0.005 and np.all(after < 0.1)
+
+
+CONFIGURATIONS = [
+    [0.0, -0.47, 0.0, -2.5, 0.0, 2.03, 0.785],
+    [0.5, -0.2, 0.3, -2.0, 0.4, 1.6, 0.2],
+    [-0.6, 0.3, -0.4, -1.7, -0.5, 2.4, 1.2],
+    [1.0, -0.8, 0.8, -2.6, 1.0, 1.2, -0.8],
+    [-1.2, 0.6, 0.5, -1.0, -1.3, 2.9, 2.0],
+]
+
+
+def test_our_ee_pose_is_the_pose_the_robot_reports_at_five_configurations():
+    from rwoa.hardware.franka import pose_mismatch
+    from rwoa.robot import load_robot
+
+    script = Path(__file__).parent / "franka_pose_check.py"
+    result = _in_private_network(
+        f"{shlex.quote(sys.executable)} {shlex.quote(str(script))} "
+        f"{shlex.quote(json.dumps(CONFIGURATIONS))}"
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    rows = json.loads(result.stdout.strip().splitlines()[-1])
+    fr3 = load_robot("fr3")
+    assert len(rows) == 5
+    for row in rows:
+        assert row["error"] is None and row["stop"] == "completed"
+        q = np.array(row["q"])
+        assert np.max(np.abs(q - row["target"])) < 5e-3  # the arm went there
+        position, angle = pose_mismatch(fr3, q, row["O_T_EE"])
+        assert position < 1e-3 and angle < 0.01, (row["target"], position, angle)
+
+
+def test_no_robot_at_the_address_is_one_line_not_a_traceback(tmp_path):
+    result = _in_private_network(
+        f"{shlex.quote(sys.executable)} -m rwoa.cli drive paper_fr3 --robot-ip 127.0.0.1 "
+        f"--realtime ignore --out {shlex.quote(str(tmp_path / 'out'))}"
+    )
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rwoa: error: libfranka "), result.stderr
+    assert "FCI" in lines[0] and "Traceback" not in result.stderr
+
+
+def test_a_robot_that_is_not_a_franka_is_refused(tmp_path):
+    result = _in_private_network(
+        f"{shlex.quote(sys.executable)} -m rwoa.cli drive paper_talos --simulate "
+        f"--out {shlex.quote(str(tmp_path / 'out'))}"
+    )
+    assert result.returncode == 2
+    assert "drives Franka arms" in result.stderr and "Traceback" not in result.stderr

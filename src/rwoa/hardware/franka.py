@@ -8,13 +8,15 @@ the ``O_T_EE`` it reports, so a wrong robot model is refused before anything mov
 joint-velocity control in joint-impedance mode and runs a :class:`~rwoa.hardware.loop.
 DriveLoop`: per cycle ``readOnce`` (which blocks until the robot's next state, holding the
 GIL), the loop's command, ``writeOnce``; ``motion_finished`` once the loop has braked to
-rest. Ctrl-C (SIGINT) during the motion asks the loop for a smooth stop; a second Ctrl-C
+rest. Python's garbage collector is off during the motion (a collection can take
+milliseconds). Ctrl-C (SIGINT) during the motion asks the loop for a smooth stop; a second Ctrl-C
 is handled the same way (the motion must end at rest). Every libfranka error reaches the
 caller as a :class:`DriveError` with one line that names the error and what to do.
 """
 
 from __future__ import annotations
 
+import gc
 import signal
 import time
 from collections.abc import Callable
@@ -149,6 +151,9 @@ def run_motion(
 
     signal.signal(signal.SIGINT, interrupted)
     velocities = pylibfranka.JointVelocities
+    gc.collect()  # no collector pause inside the motion: it is switched off until the end
+    collecting = gc.isenabled()
+    gc.disable()
     try:
         control = connection.start_joint_velocity_control(pylibfranka.ControllerMode.JointImpedance)
         while True:
@@ -168,6 +173,8 @@ def run_motion(
     except Exception as error:  # a libfranka error: the robot has stopped the motion
         loop.record_error(error_line(error, host))
     finally:
+        if collecting:
+            gc.enable()
         signal.signal(signal.SIGINT, previous)
         loop.source.close()
     try:

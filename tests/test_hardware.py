@@ -287,7 +287,7 @@ def test_the_loop_moves_to_the_start_runs_the_scenario_and_stops_at_rest():
     phases = log.phase[: log.count]
     assert [PHASES[p] for p in sorted(set(phases.tolist()))] == ["move", "wait", "run", "stop"]
     run = phases == 2
-    assert np.all(np.abs(log.q[np.argmax(run)] - setup.q0) <= 2e-3)  # the run began at q0
+    assert np.all(np.abs(log.q[np.argmax(run)] - setup.q0) <= 5e-3)  # the run began at q0
     assert run.sum() == pytest.approx(5000, abs=2)  # the scenario's 5 s
     np.testing.assert_array_equal(log.dq_cmd[log.count - 1], 0.0)
     episode = recorded_episode(loop, robot, setup, "rwoa", scripted=True)

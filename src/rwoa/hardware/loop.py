@@ -78,8 +78,8 @@ class DriveSettings:
     period_s: float = 0.001
     limit_fraction: float = 0.9
     move_fraction: float = 0.25
-    move_gain: float = 5.0
-    start_tolerance_rad: float = 2e-3
+    move_gain: float = 10.0
+    start_tolerance_rad: float = 5e-3
     move_timeout_s: float = 3.0
     feed_timeout_s: float = 5.0
     rest_speed_radps: float = 0.02

@@ -119,8 +119,6 @@ PUBLISHER = textwrap.dedent(
                     "center": [-0.07, -0.6, 0.66], "linear_velocity": [0, 0, 0]}}
         socket.send(json.dumps(message).encode())
         time.sleep(0.01)
-    print(json.dumps({{"last": time.time()}}), flush=True)
-    time.sleep(30)
     """
 )
 
@@ -136,7 +134,7 @@ def test_a_feed_that_stops_mid_run_brings_the_arm_to_rest(tmp_path):
         "rwoa",
         "--obstacles",
         "tcp://127.0.0.1:5561",
-        before=f"{shlex.quote(sys.executable)} {shlex.quote(str(publisher))} & ",
+        before=f"{shlex.quote(sys.executable)} {shlex.quote(str(publisher))} >/dev/null 2>&1 & ",
     )
     assert report["stop_reason"].startswith("stale feed: no data for sphere"), report["stop_reason"]
     assert report["libfranka_errors"] == 0
@@ -202,3 +200,73 @@ def test_a_robot_that_is_not_a_franka_is_refused(tmp_path):
     )
     assert result.returncode == 2
     assert "drives Franka arms" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_rwoa_replay_reads_a_drive_directory(scripted_drive, tmp_path):
+    from rwoa.cli import main
+
+    out, _ = scripted_drive
+    page = tmp_path / "replay.html"
+    assert main(["replay", str(out), "--out", str(page)]) == 0
+    text = page.read_text()
+    assert page.stat().st_size > 10_000 and "sphere" in text
+
+
+SUBSCRIBED = textwrap.dedent(
+    """
+    import json, pathlib, sys, time
+    import zmq
+    socket = zmq.Context.instance().socket(zmq.XPUB)
+    socket.bind("tcp://127.0.0.1:{port}")
+    socket.recv()  # the drive's loop opened the feed: its motion starts now
+    pathlib.Path({flag!r}).write_text(str(time.time()))
+    end = time.time() + 30.0
+    while time.time() < end:
+        message = {{"schema": "rwoa.observation/1", "id": "sphere", "t": time.time(),
+                    "center": [-0.07, -0.6, 0.66], "linear_velocity": [0, 0, 0]}}
+        socket.send(json.dumps(message).encode())
+        time.sleep(0.01)
+    """
+)
+
+
+def test_ctrl_c_brakes_the_arm_and_ends_the_motion(tmp_path):
+    import signal
+    import time
+
+    flag = tmp_path / "motion_started"
+    publisher = tmp_path / "publisher.py"
+    publisher.write_text(SUBSCRIBED.format(port=5562, flag=str(flag)))
+    out = tmp_path / "drive"
+    drive = (
+        f"exec {shlex.quote(sys.executable)} -m rwoa.cli drive "
+        f"{shlex.quote(str(DATA / 'elbow_sphere_fr3.toml'))} --simulate --no-replay --no-plots "
+        f"--obstacles tcp://127.0.0.1:5562 --out {shlex.quote(str(out))}"
+    )
+    script = (
+        f"{shlex.quote(sys.executable)} {shlex.quote(str(publisher))} >/dev/null 2>&1 & {drive}"
+    )
+    command = ["sh", "-c", script]
+    if PRIVATE:
+        command = ["unshare", "-n", "sh", "-c", "ip link set lo up && " + script]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not flag.exists():
+            assert time.monotonic() < deadline and process.poll() is None
+            time.sleep(0.05)
+        time.sleep(4.0)  # the move to the start (2.7 s), then a second into the run
+        # the drive's process: sh execs it (and unshare execs sh), so it is this pid
+        process.send_signal(signal.SIGINT)
+        stdout, stderr = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert "Traceback" not in stderr, stderr
+    report = json.loads((out / "drive.json").read_text())
+    assert report["stop_reason"] == "interrupted (Ctrl-C)"
+    assert report["libfranka_errors"] == 0 and 0.5 < report["run_duration_s"] < 4.0
+    trajectory = np.load(out / "trajectory.npz")
+    t, q = trajectory["t"], trajectory["q"]
+    speed = np.max(np.abs(np.gradient(q, t, axis=0)), axis=1)
+    assert np.median(speed[-20:]) < 0.005

@@ -14,7 +14,7 @@ import pytest
 
 from rwoa.errors import InvalidInput
 from rwoa.hardware.feeds import SCHEMA, NetworkFeed, ScriptedFeed, parse_message
-from rwoa.hardware.loop import PHASES, DriveLoop, DriveSettings
+from rwoa.hardware.loop import PHASES, DriveSettings
 from rwoa.hardware.shaping import CommandShaper
 from rwoa.robot import load_robot
 from rwoa.robot.robots import FRANKA_LIMITS
@@ -231,32 +231,16 @@ def test_scripted_feed_waits_at_the_start_then_plays_the_motion():
 
 # --- the cycle against a perfect robot --------------------------------------------------------
 def _loop(method: str = "rwoa", every: int = 1, source=None, **settings):
-    from rwoa.control import make_controller
-    from rwoa.scenario_run import load, scenario_params
-    from rwoa.tracking import TrackedController, Tracker
+    from rwoa.hardware.drive import build_loop
 
-    scenario = load(DATA / "elbow_sphere_fr3.toml")
-    robot = scenario.load_robot()
-    setup = scenario.episode_setup(robot)
-    controller = make_controller(
+    built = build_loop(
+        DATA / "elbow_sphere_fr3.toml",
         method,
-        robot,
-        scenario.make_ds(),
-        scenario_params(scenario),
-        target_orientation=setup.target_rotation,
+        obstacles=source,
+        every=every,
+        settings=DriveSettings(**settings),
     )
-    tracker = Tracker({"sphere": setup.obstacles[0].shape})
-    source = source or ScriptedFeed(setup.obstacles, ["sphere"])
-    shaper = CommandShaper(FR3.dq_max, FR3.ddq_max, FR3.dddq_max)
-    loop = DriveLoop(
-        TrackedController(controller, tracker),
-        source,
-        setup.q0,
-        setup.duration_s,
-        shaper,
-        DriveSettings(every=every, **settings),
-    )
-    return loop, robot, setup
+    return built.loop, built.robot, built.setup
 
 
 def _run(loop, q_start, stop_at=None, cycles=30000):

@@ -90,49 +90,16 @@ def drive(
         settings: :class:`~rwoa.hardware.loop.DriveSettings` (its ``every`` is replaced by
             ``every``).
     """
-    from rwoa.control import make_controller
-    from rwoa.robot.robots import FRANKA_LIMITS
-    from rwoa.scenario_run import as_scenario, scenario_params
-    from rwoa.tracking import TrackedController, Tracker
-
-    scenario = as_scenario(scenario)
-    robot = scenario.load_robot()
-    limits = FRANKA_LIMITS.get(robot.name)
-    if limits is None:
-        raise DriveError(
-            f"rwoa drive drives Franka arms; the scenario's robot is {robot.name!r} "
-            f"(choose one of {sorted(FRANKA_LIMITS)} in its [robot] table)"
-        )
-    params = scenario_params(scenario)
-    setup = scenario.episode_setup(robot)
-    controller = make_controller(
-        method, robot, scenario.make_ds(), params, target_orientation=setup.target_rotation
+    built = build_loop(
+        scenario,
+        method,
+        obstacles=obstacles,
+        every=every,
+        feed_rate_hz=feed_rate_hz,
+        tracker_params=tracker_params,
+        settings=settings,
     )
-    names = track_names(setup.obstacles, _names(scenario))
-    tracker = Tracker(
-        {name: moving.shape for name, moving in zip(names, setup.obstacles, strict=True)},
-        tracker_params,
-    )
-    source: Any = (
-        ScriptedFeed(setup.obstacles, names, feed_rate_hz)
-        if obstacles is None
-        else NetworkFeed(obstacles, names)
-    )
-    base = DriveSettings() if settings is None else settings
-    settings = DriveSettings(
-        **{**base.__dict__, "every": default_every(method) if every is None else every}
-    )
-    shaper = CommandShaper(
-        limits.dq_max, limits.ddq_max, limits.dddq_max, settings.period_s, settings.limit_fraction
-    )
-    loop = DriveLoop(
-        TrackedController(controller, tracker),
-        source,
-        setup.q0,
-        setup.duration_s,
-        shaper,
-        settings,
-    )
+    scenario, robot, setup, params, loop = built
     loop.warm_up()
     realtime = realtime or ("ignore" if simulate else "enforce")
     if simulate:
@@ -160,6 +127,77 @@ def drive(
             write_run_outputs(out, episode, metrics, scenario, setup, params, plots, replay)
         (out / DRIVE_FILE).write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
     return DriveResult(metrics, report, episode)
+
+
+class BuiltLoop(NamedTuple):
+    """What :func:`build_loop` makes of a scenario and a method."""
+
+    scenario: Scenario
+    robot: Any  # RobotModel
+    setup: Any  # EpisodeSetup
+    params: Any  # ControllerParams
+    loop: DriveLoop
+
+
+def build_loop(
+    scenario: Scenario | str | Path,
+    method: str,
+    *,
+    obstacles: str | Any = None,
+    every: int | None = None,
+    feed_rate_hz: float = 100.0,
+    tracker_params: Any = None,
+    settings: DriveSettings | None = None,
+) -> BuiltLoop:
+    """The drive's loop for ``method`` on ``scenario``: its robot's controller behind a
+    tracker of its obstacles' shapes, the feed (``obstacles``: None for the scripted
+    one, a ZeroMQ endpoint, or any :class:`~rwoa.hardware.feeds.ObstacleSource`), and the
+    command shaper with the robot's datasheet limits. See :func:`drive`."""
+    from rwoa.control import make_controller
+    from rwoa.robot.robots import FRANKA_LIMITS
+    from rwoa.scenario_run import as_scenario, scenario_params
+    from rwoa.tracking import TrackedController, Tracker
+
+    scenario = as_scenario(scenario)
+    robot = scenario.load_robot()
+    limits = FRANKA_LIMITS.get(robot.name)
+    if limits is None:
+        raise DriveError(
+            f"rwoa drive drives Franka arms; the scenario's robot is {robot.name!r} "
+            f"(choose one of {sorted(FRANKA_LIMITS)} in its [robot] table)"
+        )
+    params = scenario_params(scenario)
+    setup = scenario.episode_setup(robot)
+    controller = make_controller(
+        method, robot, scenario.make_ds(), params, target_orientation=setup.target_rotation
+    )
+    names = track_names(setup.obstacles, _names(scenario))
+    tracker = Tracker(
+        {name: moving.shape for name, moving in zip(names, setup.obstacles, strict=True)},
+        tracker_params,
+    )
+    if obstacles is None:
+        source: Any = ScriptedFeed(setup.obstacles, names, feed_rate_hz)
+    elif isinstance(obstacles, str):
+        source = NetworkFeed(obstacles, names)
+    else:
+        source = obstacles
+    base = DriveSettings() if settings is None else settings
+    settings = DriveSettings(
+        **{**base.__dict__, "every": default_every(method) if every is None else every}
+    )
+    shaper = CommandShaper(
+        limits.dq_max, limits.ddq_max, limits.dddq_max, settings.period_s, settings.limit_fraction
+    )
+    loop = DriveLoop(
+        TrackedController(controller, tracker),
+        source,
+        setup.q0,
+        setup.duration_s,
+        shaper,
+        settings,
+    )
+    return BuiltLoop(scenario, robot, setup, params, loop)
 
 
 def _names(scenario: Any) -> list[str] | None:
@@ -299,6 +337,8 @@ def recorded_episode(
 
 
 __all__ = [
+    "BuiltLoop",
+    "build_loop",
     "DEFAULT_EVERY",
     "DRIVE_FILE",
     "DriveResult",

@@ -37,6 +37,7 @@ preallocated arrays (:class:`DriveLog`).
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -287,7 +288,7 @@ class DriveLoop:
         log.work_ns[row] = time.perf_counter_ns() - read_ns
         return command, finished
 
-    def _observed(self, row: int, observations: list[Any]) -> None:
+    def _observed(self, row: int, observations: Sequence[Any]) -> None:
         log = self.log
         if row > 0:
             log.observed_center[row] = log.observed_center[row - 1]

@@ -6,7 +6,9 @@ recomputed from them by Pinocchio and coal alone (``recompute_clearances``)."""
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import shlex
 import shutil
 import subprocess
@@ -249,7 +251,9 @@ def test_ctrl_c_brakes_the_arm_and_ends_the_motion(tmp_path):
     command = ["sh", "-c", script]
     if PRIVATE:
         command = ["unshare", "-n", "sh", "-c", "ip link set lo up && " + script]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
     try:
         deadline = time.monotonic() + 120
         while not flag.exists():
@@ -260,8 +264,8 @@ def test_ctrl_c_brakes_the_arm_and_ends_the_motion(tmp_path):
         process.send_signal(signal.SIGINT)
         stdout, stderr = process.communicate(timeout=60)
     finally:
-        if process.poll() is None:
-            process.kill()
+        with contextlib.suppress(ProcessLookupError):  # the publisher too
+            os.killpg(process.pid, signal.SIGKILL)
     assert "Traceback" not in stderr, stderr
     report = json.loads((out / "drive.json").read_text())
     assert report["stop_reason"] == "interrupted (Ctrl-C)"

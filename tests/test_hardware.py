@@ -245,7 +245,7 @@ def _loop(method: str = "rwoa", every: int = 1, source=None, **settings):
 
 def _run(loop, q_start, stop_at=None, cycles=30000):
     """A perfect robot: q integrates the command; simulated time, 1 ms a cycle."""
-    loop.warm_up()
+    loop.warm_up(loop.source.obstacles if hasattr(loop.source, "obstacles") else ())
     loop.start(0.0)
     q, dq = np.array(q_start, dtype=float), np.zeros(7)
     for k in range(cycles):

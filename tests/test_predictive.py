@@ -311,3 +311,27 @@ def test_reconfiguration_reaches_from_a_stretched_elbow_and_spares_free_tracking
     assert errors[0.05] < 0.01 < errors[0.0]
     speed = np.linalg.norm(errors["v0.0"])
     assert np.linalg.norm(errors["v0.05"] - errors["v0.0"]) < 5e-3 * speed
+
+
+def test_prepare_does_the_goal_posture_ahead_and_changes_no_command(panda):
+    q0 = np.array(panda.q_default)
+    target = panda.ee_position(q0) + [0.0, 0.3, -0.1]
+    rotation = panda.ee_pose(q0).rotation
+    obstacle = rwoa.Obstacle(
+        center=panda.ee_position(q0) + [0.0, 0.2, 0.0], axes=[0.05, 0.05, 0.05]
+    )
+    commands = []
+    for prepared in (False, True):
+        controller = make_controller(
+            "predictive", panda, rwoa.LinearDS(target, gain=1.5), target_orientation=rotation
+        )
+        if prepared:
+            controller.strategy.prepare(panda, q0, target, rotation)
+            assert controller.strategy._goal_posture is not None
+        q, steps = q0.copy(), []
+        for k in range(5):
+            dq = controller.step(q, 0.01 * k, [obstacle], 0.01)
+            steps.append(dq.copy())
+            q = q + dq * 0.01
+        commands.append(np.array(steps))
+    np.testing.assert_array_equal(commands[0], commands[1])

@@ -100,7 +100,7 @@ def drive(
         settings=settings,
     )
     scenario, robot, setup, params, loop = built
-    loop.warm_up()
+    loop.warm_up(setup.obstacles)
     realtime = realtime or ("ignore" if simulate else "enforce")
     if simulate:
         from rwoa.hardware.simulator import protocol_simulator

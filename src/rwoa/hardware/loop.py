@@ -196,29 +196,65 @@ class DriveLoop:
         self.origin_unix_s = float(origin_unix_s)
         self.source.start(self.origin_unix_s)
 
-    def warm_up(self, steps: int = 12) -> None:
-        """Step the tracked controller at ``q0`` with every track observed first 2 m above
-        the EE, then closer and closer to it (so the avoidance's active branches run),
-        then forget it all: the compiled kernels compile here, not in the motion (about
-        2 s the first time in a process; a step of ``predictive`` took 15 ms inside a
-        motion before its near-obstacle branches were warmed)."""
+    def warm_up(
+        self, rehearsal: Sequence[Any] = (), rehearsal_s: float = 5.0, steps: int = 12
+    ) -> None:
+        """Run the tracked controller before the motion, then forget it all, so that
+        nothing compiles (or loads from numba's cache) inside the motion: the first
+        step compiled for 1.9 s (1914 missed cycles), and the first step with a near
+        pair of ``predictive`` loaded a kernel for 3-4 ms.
+
+        Two parts: ``steps`` steps at ``q0`` with every track observed first 2 m above
+        the EE, then closer to it; then a rehearsal of ``rehearsal_s`` [s] of the
+        scenario (``rehearsal``: its moving obstacles, one per track, observed exactly)
+        on a perfect robot, at the loop's controller rate. Then the controller is reset
+        and its strategy prepared (:meth:`_prepare`)."""
         from rwoa.tracking import Observation
 
         robot = getattr(self.controller.controller, "robot", None)
         ee = np.zeros(3) if robot is None else np.asarray(robot.ee_position(self.q0))
         dt = self.settings.every * self.settings.period_s
-        for k in range(steps):
-            t = -1.0 + k * dt
-            height = 2.0 * (1.0 - k / max(steps - 1, 1)) + 0.05
-            observations = [
-                Observation(key, t, ee + np.array([0.05 * i, 0.0, height]), None, np.zeros(3))
-                for i, key in enumerate(self.track_ids)
-            ]
-            try:
+        keys = self.track_ids
+        try:
+            for k in range(steps):
+                t = -100.0 + k * dt
+                height = 2.0 * (1.0 - k / max(steps - 1, 1)) + 0.05
+                observations = [
+                    Observation(key, t, ee + np.array([0.05 * i, 0.0, height]), None, np.zeros(3))
+                    for i, key in enumerate(keys)
+                ]
                 self.controller.step(self.q0, t, observations, dt)
-            except Exception:  # warming only: the motion's own steps handle errors
-                break
+            self.controller.reset()
+            moving = list(rehearsal) if len(rehearsal) == len(keys) else []
+            q = self.q0.copy()
+            limits = self.shaper.dq_max
+            for k in range(int(min(rehearsal_s, self.duration_s) / dt) if moving else 0):
+                t = k * dt
+                observations = []
+                for key, obstacle in zip(keys, moving, strict=True):
+                    state = obstacle.motion.state(t)
+                    observations.append(
+                        Observation(key, t, state.center, state.rotation, state.linear_velocity)
+                    )
+                command = self.controller.step(q, t, observations, dt)
+                q = q + np.clip(command, -limits, limits) * dt
+        except Exception:  # warming only: the motion's own steps report errors
+            pass
         self.controller.reset()
+        self._prepare()
+
+    def _prepare(self) -> None:
+        """The strategy's one-off work for the goal (``prepare``, e.g. ``predictive``'s
+        goal posture), done at ``q0`` before the motion."""
+        inner = self.controller.controller
+        prepare = getattr(getattr(inner, "strategy", None), "prepare", None)
+        if prepare is None:
+            return
+        robot = inner.robot
+        rotation = inner.goal_rotation
+        if rotation is None:
+            rotation = robot.ee_pose(self.q0).rotation
+        prepare(robot, self.q0, inner.ds.attractor, rotation)
 
     def request_stop(self, reason: str) -> None:
         """Stop smoothly at the next cycle (safe to call from a signal handler)."""
@@ -355,8 +391,7 @@ class DriveLoop:
         begin = getattr(self.source, "begin", None)
         if begin is not None:
             begin(now)
-        self.controller.controller.reset()
-        self._cycle_in_run = 0
+        self._cycle_in_run = 0  # the controller was reset (and prepared) by warm_up
 
     def _step(self, q: np.ndarray, now: float) -> int:
         pending, self._pending = self._pending, []

@@ -152,18 +152,24 @@ def near_pairs_ahead(
 
 
 def _as_pairs(near: np.ndarray, n: int) -> Pairs:
-    """The :class:`Pairs` of the compiled pair rows ``near`` (P, PAIR_COLUMNS + 3 n)."""
+    """The :class:`Pairs` of the compiled pair rows ``near`` (P, PAIR_COLUMNS + 3 n).
+
+    Every field is a C-contiguous copy: a column slice of one row is C-contiguous and of
+    several rows is not, and numba compiles (or loads from its cache, 4-5 ms) one kernel
+    per layout, so with slices the first step with a single near pair, in the middle of a
+    motion, paid for it (``rwoa drive``: missed cycles)."""
     from rwoa.robot import _kernel_layout as L
 
     scalars = 3 * L.SCALARS
+    contiguous = np.ascontiguousarray
     return Pairs(
-        near[:, scalars + L.DISTANCE],
-        near[:, 3 * L.NORMAL : 3 * L.NORMAL + 3],
-        near[:, 3 * L.ROBOT_POINT : 3 * L.ROBOT_POINT + 3],
-        near[:, 3 * L.OBSTACLE_POINT : 3 * L.OBSTACLE_POINT + 3],
+        contiguous(near[:, scalars + L.DISTANCE]),
+        contiguous(near[:, 3 * L.NORMAL : 3 * L.NORMAL + 3]),
+        contiguous(near[:, 3 * L.ROBOT_POINT : 3 * L.ROBOT_POINT + 3]),
+        contiguous(near[:, 3 * L.OBSTACLE_POINT : 3 * L.OBSTACLE_POINT + 3]),
         near[:, scalars + L.SHAPE].astype(np.int64),
         near[:, scalars + L.OBSTACLE].astype(np.int64),
-        near[:, L.PAIR_COLUMNS :].reshape(-1, 3, n),
+        contiguous(near[:, L.PAIR_COLUMNS :]).reshape(-1, 3, n),
     )
 
 

@@ -227,6 +227,16 @@ class Predictive:
             self._goal = (np.array(position, dtype=float), np.array(rotation, dtype=float))
             self._goal_posture = None
 
+    def prepare(
+        self, robot: RobotModel, q: np.ndarray, position: np.ndarray, rotation: np.ndarray
+    ) -> None:
+        """Do the first step's one-off work for the goal ``position``, ``rotation`` from
+        ``q`` now (the goal posture, an IK solve of about 5 ms): a real-time loop calls it
+        before its first step (``rwoa.hardware.loop``), so that step fits its cycle. The
+        commands are the same as without it."""
+        self.set_goal(position, rotation)
+        self._posture_goal(robot, q)
+
     def _posture_goal(self, robot: RobotModel, q: np.ndarray) -> np.ndarray:
         """``q_goal`` for the current goal (the home posture without one)."""
         if self._goal is None:

@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from rwoa import methods
+from rwoa._layout import ROW_SIZE
 from rwoa._validate import finite_array
 from rwoa.control import task
 from rwoa.control.params import ControllerParams
@@ -165,7 +166,15 @@ class WholeBodyController:
         return distance_range > 0 or needs.pairs, distance_range, needs.pairs
 
     # ------------------------------------------------------------------------------------
-    def step(self, q: np.ndarray, t: float, obstacles: Iterable[Obstacle], dt: float) -> np.ndarray:
+    def step(
+        self,
+        q: np.ndarray,
+        t: float,
+        obstacles: Iterable[Obstacle],
+        dt: float,
+        *,
+        rows: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Joint-velocity command (n,) [rad/s] for measured joints ``q`` (n,) at time ``t``
         [s], with obstacle snapshots at ``t`` (a list, a tuple or any iterable, read
         once), for a control period ``dt`` [s].
@@ -173,6 +182,13 @@ class WholeBodyController:
         ``t`` must be a finite real number; it is the time the snapshots belong to and
         may go backward (a restarted clock): the step integrates its reference over
         ``dt``, never over differences of ``t``.
+
+        ``rows``: the obstacles' rows, float64 (N, ROW_SIZE) in the order of
+        ``obstacles``, where the caller has them packed (``rwoa.tracking.Tracker.packed``
+        does; read-only and C-contiguous, as packed rows are: another layout compiles the
+        kernels again). They are not packed again, and ``obstacles`` need only give what
+        the distances read besides the rows (a ``rwoa.tracking.TrackedObstacle`` does).
+        Their values are trusted.
 
         Raises:
             InvalidInput: ``q``, ``t``, ``dt``, an obstacle or the DS's velocity is
@@ -218,7 +234,19 @@ class WholeBodyController:
         uses_distances, distance_range, pairs = self._distances
 
         # the obstacles' kernel rows, packed once for the distances and the modulation
-        rows = obstacle_rows(obstacles) if obstacles else task.NO_OBSTACLES
+        if rows is None:
+            rows = obstacle_rows(obstacles) if obstacles else task.NO_OBSTACLES
+        elif (  # a narrower row would be read past its end
+            type(rows) is not np.ndarray
+            or rows.dtype != _FLOAT64
+            or rows.ndim != 2
+            or rows.shape[1] != ROW_SIZE
+        ):
+            raise InvalidInput(
+                "rows",
+                f"{type(rows).__name__} {getattr(rows, 'dtype', '')} {getattr(rows, 'shape', '')}",
+                f"float64 obstacle rows (N, {ROW_SIZE}) or None",
+            )
         state = robot.evaluate(
             q,
             obstacles if uses_distances else (),

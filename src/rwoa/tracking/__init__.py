@@ -1,9 +1,11 @@
 """Real obstacle data: timestamped observations -> tracks (filter, latency compensation,
-uncertainty margin, watchdog) -> :class:`rwoa.Obstacle` snapshots; and obstacles from
-point sets (minimum-volume enclosing ellipsoids). See ``docs/tracking.md``."""
+uncertainty margin, watchdog) -> obstacle snapshots (packed rows, or :class:`rwoa.Obstacle`
+s); and obstacles from point sets (minimum-volume enclosing ellipsoids). See
+``docs/tracking.md``."""
 
+from rwoa.tracking.observation import Observation
+from rwoa.tracking.snapshot import PackedSnapshot, TrackedObstacle
 from rwoa.tracking.tracker import (
-    Observation,
     Track,
     TrackedController,
     Tracker,
@@ -14,9 +16,11 @@ from rwoa.tracking.tracker import (
 
 __all__ = [
     "Observation",
+    "PackedSnapshot",
     "Track",
     "TrackEstimate",
     "TrackedController",
+    "TrackedObstacle",
     "Tracker",
     "TrackerParams",
     "WatchdogState",

@@ -1,4 +1,4 @@
-"""Obstacle tracks: timestamped observations in, :class:`rwoa.Obstacle` snapshots out.
+"""Obstacle tracks: timestamped observations in, obstacle snapshots out.
 
 A robot never gets exact obstacle states: they come late, noisy, sometimes not at all,
 often without velocity. A :class:`Tracker` keeps one track per obstacle:
@@ -10,8 +10,8 @@ often without velocity. A :class:`Tracker` keeps one track per obstacle:
    Velocities are estimated when the observation has none, and fused when it has.
    An observation older than the track's last one is ignored (counted in
    ``Track.ignored``).
-2. **Latency compensation.** :meth:`Tracker.obstacles` predicts every track to the
-   control time ``t``: ``c(t) = c + v (t - t_obs)``, ``R(t) = exp([w] (t - t_obs)) R``.
+2. **Latency compensation.** A snapshot predicts every track to the control time ``t``:
+   ``c(t) = c + v (t - t_obs)``, ``R(t) = exp([w] (t - t_obs)) R``.
 3. **Uncertainty margin.** The predicted position covariance grows with the age of the
    data (the process noise over ``t - t_obs``). The snapshot's margin-scaled semi-axes
    are the shape's plus ``margin_sigmas`` times the largest predicted position sigma (at most
@@ -28,101 +28,37 @@ often without velocity. A :class:`Tracker` keeps one track per obstacle:
    a track with no data has no snapshot and the arm stops. The controller is never
    blind: either every track is fresh, or the arm slows to the stated scale.
 
-The controller takes snapshots (``WholeBodyController.step(q, t, obstacles, dt)``);
-:class:`TrackedController` takes observations instead and feeds them through a tracker.
+The filters of all tracks are arrays, fused and predicted by two compiled calls per
+control step (:mod:`rwoa.tracking._kernels`): :meth:`Tracker.update_all` fuses a batch
+of observations (their rows, ``Observation.row``), :meth:`Tracker.packed` predicts every
+track to ``t`` as obstacle rows (:class:`rwoa.tracking.snapshot.PackedSnapshot`), which
+``WholeBodyController.step(q, t, snapshot.obstacles, dt, rows=snapshot.rows)`` takes
+without an ``rwoa.Obstacle`` built. :meth:`Tracker.obstacles` gives the same snapshots
+as ``rwoa.Obstacle`` s (each margin growth's shape validated once, a snapshot its
+``with_pose``: about 25 us each). :class:`TrackedController` takes observations and
+feeds a controller through a tracker (the packed path for a ``WholeBodyController``).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Hashable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from contextlib import suppress
+from dataclasses import dataclass
+from itertools import repeat
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from rwoa._validate import finite_array, nonnegative_scalar, positive_scalar
+from rwoa._layout import ANGULAR_VELOCITY, CENTER, LINEAR_VELOCITY, ROTATION, ROW_SIZE
+from rwoa._validate import nonnegative_scalar, positive_scalar
 from rwoa.errors import InvalidInput
-from rwoa.obstacles import AXIS_RANGE, MAX_SPEED, MAX_TIME_S, Obstacle
-from rwoa.rotations import (
-    as_rotation_matrix,
-    exp_so3,
-    log_so3,
-    matrix_to_quat_wxyz,
-    quat_wxyz_to_matrix,
-)
+from rwoa.obstacles import AXIS_RANGE, Obstacle
+from rwoa.tracking import _kernels
+from rwoa.tracking import _layout as L
 from rwoa.tracking import filter as kf
-
-
-def _time(field_name: str, value: Any) -> float:
-    ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
-    number = float(value) if ok else math.nan
-    ok = ok and math.isfinite(number) and abs(number) <= MAX_TIME_S
-    if not ok:
-        raise InvalidInput(
-            field_name, value, f"a finite time [s], a real number, |t| <= {MAX_TIME_S:g}"
-        )
-    return number
-
-
-def _optional3(field_name: str, value: Any) -> np.ndarray | None:
-    if value is None:
-        return None
-    array = finite_array(field_name, value, (3,))
-    if np.any(np.abs(array) > MAX_SPEED):
-        raise InvalidInput(field_name, value, f"3 values of magnitude at most {MAX_SPEED:g}")
-    return array
-
-
-@dataclass(frozen=True)
-class Observation:
-    """One measurement of one obstacle.
-
-    Attributes:
-        track_id: Which obstacle (a key of the tracker's shapes).
-        t: When the pose was measured [s], on the controller's clock (not when it
-            arrived: the tracker predicts from here to the control time).
-        center: Measured center [m], world frame, (3,).
-        orientation: Measured orientation, a quaternion ``(w, x, y, z)`` or a rotation
-            matrix, or None (then the track keeps its shape's orientation, no spin).
-        linear_velocity: Measured velocity [m/s] (3,), or None: estimated.
-        angular_velocity: Measured angular velocity [rad/s] (3,), or None: estimated
-            (from orientations, when they are given).
-        covariance: Position covariance [m^2] (3, 3), symmetric positive definite, or
-            None: ``TrackerParams.position_sigma_m`` per axis.
-    """
-
-    track_id: Hashable
-    t: float
-    center: np.ndarray
-    orientation: np.ndarray | None = None
-    linear_velocity: np.ndarray | None = None
-    angular_velocity: np.ndarray | None = None
-    covariance: np.ndarray | None = None
-    rotation: np.ndarray | None = field(init=False, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        set_ = object.__setattr__
-        try:
-            hash(self.track_id)
-        except TypeError:
-            raise InvalidInput("track_id", self.track_id, "a hashable key") from None
-        set_(self, "t", _time("t", self.t))
-        set_(self, "center", finite_array("center", self.center, (3,)))
-        rotation = None
-        if self.orientation is not None:
-            rotation = as_rotation_matrix(finite_array("orientation", self.orientation))
-        set_(self, "rotation", rotation)
-        set_(self, "linear_velocity", _optional3("linear_velocity", self.linear_velocity))
-        set_(self, "angular_velocity", _optional3("angular_velocity", self.angular_velocity))
-        if self.covariance is not None:
-            covariance = finite_array("covariance", self.covariance, (3, 3))
-            symmetric = np.allclose(covariance, covariance.T, rtol=1e-9, atol=1e-15)
-            if not symmetric or np.linalg.eigvalsh(covariance)[0] <= 0.0:
-                raise InvalidInput(
-                    "covariance", self.covariance, "a symmetric positive-definite (3, 3) [m^2]"
-                )
-            set_(self, "covariance", covariance)
+from rwoa.tracking.observation import Observation, checked_time
+from rwoa.tracking.snapshot import PackedSnapshot, TrackedObstacle, WatchdogState
 
 
 @dataclass(frozen=True)
@@ -202,18 +138,9 @@ class TrackEstimate(NamedTuple):
     age_s: float  # time since the newest data [s]
 
 
-class WatchdogState(NamedTuple):
-    """What the watchdog says at one control time."""
-
-    command_scale: float  # 1 when every track is fresh, else stale_command_scale
-    stale: tuple[Hashable, ...]  # tracks whose data is older than stale_after_s
-    missing: tuple[Hashable, ...]  # tracks that never had data
-    oldest_age_s: float  # age of the oldest data (inf if a track has none) [s]
-
-
-@dataclass
+@dataclass(frozen=True)
 class Track:
-    """One obstacle's filter state (the tracker's; read, do not modify)."""
+    """One obstacle's filter state, as :meth:`Tracker.track` read it (a copy)."""
 
     shape: Obstacle
     t: float | None = None  # time of the newest observation [s]
@@ -223,9 +150,6 @@ class Track:
     rotation_t: float | None = None  # time of the newest observed orientation [s]
     updates: int = 0
     ignored: int = 0  # observations older than the newest one
-    # the shape with its margin grown by k growth steps, built (validated) once per k: a
-    # snapshot is then a with_pose of it (25 us) instead of a validated Obstacle (200 us)
-    grown: dict[int, Obstacle] = field(default_factory=dict)
 
 
 class Tracker:
@@ -244,163 +168,222 @@ class Tracker:
         params: TrackerParams | None = None,
     ) -> None:
         items = shapes.items() if isinstance(shapes, Mapping) else enumerate(shapes)
-        self._tracks: dict[Hashable, Track] = {}
+        ids, kept = [], []
         for key, shape in items:
             if not isinstance(shape, Obstacle):
                 raise InvalidInput(f"shapes[{key!r}]", shape, "an rwoa.Obstacle")
-            self._tracks[key] = Track(shape)
+            ids.append(key)
+            kept.append(shape)
+        self._ids: tuple[Hashable, ...] = tuple(ids)
+        self._index = {key: k for k, key in enumerate(ids)}
+        self._shapes: tuple[Obstacle, ...] = tuple(kept)
+        # (N, ROW_SIZE): each shape's row (its rotation stands for a track without
+        # orientations; its margin-scaled axes are the ones that grow)
+        self._shape_rows = np.array([shape.kernel_row for shape in kept]).reshape(-1, ROW_SIZE)
         self.params = TrackerParams() if params is None else params
         if not isinstance(self.params, TrackerParams):
             raise InvalidInput("params", params, "a TrackerParams or None")
+        self._vector = np.zeros(L.PARAMS_SIZE)
+        self._vector_of: TrackerParams | None = None  # the params _vector was made of
+        self.reset()
 
     @property
     def track_ids(self) -> tuple[Hashable, ...]:
-        return tuple(self._tracks)
+        return self._ids
+
+    def _track_index(self, track_id: Hashable) -> int:
+        try:
+            return self._index[track_id]
+        except (KeyError, TypeError):  # unknown, or unhashable
+            raise InvalidInput("track_id", track_id, f"one of {list(self._ids)}") from None
 
     def track(self, track_id: Hashable) -> Track:
-        """The track of ``track_id``."""
-        if track_id not in self._tracks:
-            raise InvalidInput("track_id", track_id, f"one of {list(self._tracks)}")
-        return self._tracks[track_id]
+        """The state of the track of ``track_id`` now (a copy)."""
+        k = self._track_index(track_id)
+        s = self._states
+        if math.isnan(s.t[k]):
+            return Track(self._shapes[k], ignored=int(s.counts[k, 1]))
+        position = kf.Gaussian(s.position_mean[k].copy(), s.position_covariance[k].copy())
+        rotation = spin = rotation_t = None
+        if not math.isnan(s.rotation_t[k]):
+            rotation, rotation_t = s.rotation[k].copy(), float(s.rotation_t[k])
+            spin = kf.Gaussian(s.spin_mean[k].copy(), s.spin_covariance[k].copy())
+        return Track(
+            self._shapes[k], float(s.t[k]), position, rotation, spin, rotation_t,
+            int(s.counts[k, 0]), int(s.counts[k, 1]),
+        )  # fmt: skip
 
     def reset(self) -> None:
         """Forget every observation (the shapes stay)."""
-        self._tracks = {key: Track(track.shape) for key, track in self._tracks.items()}
+        self._states = _kernels.no_states(len(self._shapes))
+        # per track: growth steps -> the shape with its margin grown by them, built
+        # (validated, 200 us) once per count, for the snapshots as rwoa.Obstacle
+        self._grown: list[dict[int, Obstacle]] = [{} for _ in self._shapes]
+
+    def _parameters(self) -> np.ndarray:
+        """``self.params`` as the kernels' vector (PARAMS_SIZE,), made once per params."""
+        if self._vector_of is not self.params:
+            if not isinstance(self.params, TrackerParams):
+                raise InvalidInput("params", self.params, "a TrackerParams")
+            self._vector = np.array([getattr(self.params, name) for name in L.PARAMS_FIELDS])
+            self._vector_of = self.params
+        return self._vector
 
     # --- update -------------------------------------------------------------------------
     def update(self, observation: Observation) -> None:
         """Fuse one observation into its track."""
-        if not isinstance(observation, Observation):
-            raise InvalidInput("observation", observation, "an rwoa.tracking.Observation")
-        track = self.track(observation.track_id)
-        p = self.params
-        if track.t is not None and observation.t < track.t:
-            track.ignored += 1
-            return
-        covariance = (
-            observation.covariance
-            if observation.covariance is not None
-            else p.position_sigma_m**2 * np.eye(3)
-        )
-        velocity = observation.linear_velocity
-        if track.position is None or track.t is None:
-            rate = np.zeros(3) if velocity is None else velocity
-            sigma = p.initial_velocity_sigma_mps if velocity is None else p.velocity_sigma_mps
-            track.position = kf.initial(observation.center, covariance, rate, sigma)
-        else:
-            prior = kf.predict(track.position, observation.t - track.t, p.acceleration_noise)
-            track.position = _fuse(
-                prior,
-                observation.center - prior.mean[:3],
-                covariance,
-                velocity,
-                p.velocity_sigma_mps,
-            )
-        if observation.rotation is not None:
-            self._update_rotation(track, observation)
-        track.t = observation.t
-        track.updates += 1
-
-    def _update_rotation(self, track: Track, observation: Observation) -> None:
-        p = self.params
-        noise = p.orientation_sigma_rad**2 * np.eye(3)
-        measured = observation.rotation
-        spin = observation.angular_velocity
-        if track.rotation is None or track.spin is None or track.rotation_t is None:
-            rate = np.zeros(3) if spin is None else spin
-            sigma = (
-                p.initial_angular_velocity_sigma_radps
-                if spin is None
-                else p.angular_velocity_sigma_radps
-            )
-            track.spin = kf.initial(np.zeros(3), noise, rate, sigma)
-            track.rotation, track.rotation_t = measured, observation.t
-            return
-        h = observation.t - track.rotation_t
-        prior = kf.predict(track.spin, h, p.angular_acceleration_noise)
-        predicted = exp_so3(prior.mean[:3]) @ track.rotation  # the mean's error is w h
-        error = log_so3(measured @ predicted.T)  # world-frame rotation error (3,)
-        reset = kf.Gaussian(np.concatenate((np.zeros(3), prior.mean[3:])), prior.covariance)
-        posterior = _fuse(reset, error, noise, spin, p.angular_velocity_sigma_radps)
-        # through the quaternion: the product of many rotations drifts from orthonormal
-        rotation = quat_wxyz_to_matrix(matrix_to_quat_wxyz(exp_so3(posterior.mean[:3]) @ predicted))
-        track.rotation, track.rotation_t = rotation, observation.t
-        track.spin = kf.Gaussian(
-            np.concatenate((np.zeros(3), posterior.mean[3:])), posterior.covariance
-        )
+        self.update_all((observation,))
 
     def update_all(self, observations: Iterable[Observation]) -> None:
-        """Fuse observations in the order given."""
-        for observation in observations:
-            self.update(observation)
+        """Fuse observations in the order given (one compiled call for a batch).
+
+        Raises:
+            InvalidInput: an item is not an :class:`Observation` or names an unknown
+                track; the observations before it are fused.
+        """
+        tracks, rows = self._batch(observations)
+        if tracks.shape[0]:
+            _kernels.fuse(*self._states, tracks, rows, self._parameters())
+
+    def _batch(self, observations: Iterable[Observation]) -> tuple[np.ndarray, np.ndarray]:
+        """The tracks (M,) and rows (M, OBSERVATION_SIZE) of a batch of plain
+        Observations of known tracks, for one compiled call. Any other batch is fused
+        here, item by item in order (raising at the first bad item, after those before
+        it), and leaves no rows."""
+        batch = observations if isinstance(observations, list | tuple) else tuple(observations)
+        index = self._index
+        try:
+            tracks = [index[item.track_id] for item in batch if type(item) is Observation]
+        except KeyError:  # an unknown track: named below
+            tracks = []
+        if len(tracks) != len(batch):
+            for item in batch:
+                if not isinstance(item, Observation):
+                    raise InvalidInput("observation", item, "an rwoa.tracking.Observation")
+                one = np.array([self._track_index(item.track_id)], dtype=np.int64)
+                _kernels.fuse(*self._states, one, item.row.reshape(1, -1), self._parameters())
+            return _NO_TRACKS, _NO_OBSERVATIONS
+        if not tracks:
+            return _NO_TRACKS, _NO_OBSERVATIONS
+        rows = b"".join([item.row for item in batch])  # type: ignore[misc]  # buffers
+        return np.array(tracks, dtype=np.int64), np.frombuffer(rows).reshape(len(tracks), -1)
 
     # --- prediction ---------------------------------------------------------------------
     def estimate(self, track_id: Hashable, t: float) -> TrackEstimate | None:
         """The track predicted to time ``t`` [s], or None before its first observation."""
-        t = _time("t", t)
-        track = self.track(track_id)
-        if track.t is None or track.position is None:
+        t = checked_time("t", t)
+        k = self._track_index(track_id)
+        s = self._states
+        if math.isnan(s.t[k]):
             return None
-        p = self.params
-        age = t - track.t
-        predicted = kf.predict(track.position, age, p.acceleration_noise)
-        velocity = np.clip(predicted.mean[3:], -MAX_SPEED, MAX_SPEED)
-        if track.rotation is None or track.spin is None or track.rotation_t is None:
-            rotation, spin = track.shape.rotation, np.zeros(3)
-        else:
-            spin = np.clip(track.spin.mean[3:], -MAX_SPEED, MAX_SPEED)
-            rotation = exp_so3(spin * (t - track.rotation_t)) @ track.rotation
-        sigma = kf.largest_sigma(predicted.covariance[:3, :3])
-        return TrackEstimate(predicted.mean[:3], rotation, velocity, spin, sigma, age)
+        row = np.empty(ROW_SIZE)
+        work = np.empty((4, 6, 6))
+        sigma = _kernels.predicted_track(
+            *s[:6], k, t, self._shape_rows[k], self._parameters(), row, work
+        )
+        return TrackEstimate(
+            row[CENTER : CENTER + 3],
+            row[ROTATION : ROTATION + 9].reshape(3, 3),
+            row[LINEAR_VELOCITY : LINEAR_VELOCITY + 3],
+            row[ANGULAR_VELOCITY : ANGULAR_VELOCITY + 3],
+            sigma,
+            t - float(s.t[k]),
+        )
 
-    def obstacles(self, t: float) -> list[Obstacle]:
+    def packed(self, t: float, observations: Iterable[Observation] = ()) -> PackedSnapshot:
         """Snapshots of every track with data, predicted to the control time ``t`` [s],
         their margin-scaled semi-axes grown by the uncertainty (module notes), in track
-        order."""
-        snapshots = []
-        p = self.params
-        for key, track in self._tracks.items():
-            estimate = self.estimate(key, t)
-            if estimate is None:
-                continue
-            if not np.all(np.isfinite(estimate.center)):
-                raise InvalidInput("t", t, "a time at which the tracks' predictions are finite")
-            growth = p.margin_sigmas * estimate.position_sigma_m
-            if not growth < p.max_growth_m:  # also NaN: a covariance overflowed by a huge age
-                growth = p.max_growth_m
-            steps = math.ceil(growth / p.growth_step_m - 1e-9)
-            shape = track.grown.get(steps)
-            if shape is None:  # a few dozen at most: max_growth_m / growth_step_m
-                shape = track.grown[steps] = _grown(track.shape, steps * p.growth_step_m)
-            snapshots.append(
+        order, as obstacle rows and views of them, with the watchdog at ``t``.
+
+        ``observations`` are fused first, as :meth:`update_all` fuses them: the control
+        cycle's fusion and snapshot in one compiled call.
+        """
+        tracks, rows = self._batch(observations)
+        try:
+            t = checked_time("t", t)
+        except InvalidInput:  # the observations are fused all the same
+            if tracks.shape[0]:
+                _kernels.fuse(*self._states, tracks, rows, self._parameters())
+            raise
+        rows, tracks, finite, *counts = _kernels.fuse_and_snapshot(
+            *self._states, tracks, rows, self._shape_rows, t, self._parameters()
+        )
+        if not finite:
+            raise InvalidInput("t", t, "a time at which the tracks' predictions are finite")
+        rows.flags.writeable = False  # like every array of rows (one compiled type)
+        indices, steps = tracks.tolist()
+        every = len(indices) == len(self._ids)  # every track has data: no selection
+        shapes = self._shapes if every else [self._shapes[k] for k in indices]
+        obstacles = tuple(map(TrackedObstacle, shapes, repeat(rows), range(len(indices))))
+        track_ids = self._ids if every else tuple([self._ids[k] for k in indices])
+        oldest, stale, missing = counts
+        watchdog = (
+            WatchdogState(1.0, (), (), oldest)
+            if not stale and not missing
+            else self._watchdog_state(t, oldest, stale, missing)
+        )
+        return PackedSnapshot(rows, obstacles, track_ids, tuple(steps), watchdog)
+
+    def obstacles(self, t: float) -> list[Obstacle]:
+        """:meth:`packed` as ``rwoa.Obstacle`` s (:meth:`as_obstacles`)."""
+        return self.as_obstacles(self.packed(t))
+
+    def as_obstacles(self, snapshot: PackedSnapshot) -> list[Obstacle]:
+        """A snapshot of this tracker as ``rwoa.Obstacle`` s, their rows equal to its
+        rows: each track's shape with its margin grown by the snapshot's growth steps
+        (built, validated, once per count) at the packed pose (``with_pose``: about 6 us
+        each on the 2-core project machine, the packed snapshot's 10 tracks in 0.5 us)."""
+        index, grown = self._index, self._grown
+        obstacles = []
+        for key, count, view in zip(
+            snapshot.track_ids, snapshot.growth_steps, snapshot.obstacles, strict=True
+        ):
+            k = index[key]
+            shape = grown[k].get(count) or self._grown_shape(k, count)
+            obstacles.append(
                 shape.with_pose(
-                    estimate.center,
-                    estimate.rotation,
-                    estimate.linear_velocity,
-                    estimate.angular_velocity,
+                    view.center, view.rotation, view.linear_velocity, view.angular_velocity
                 )
             )
-        return snapshots
+        return obstacles
+
+    def _grown_shape(self, k: int, steps: int) -> Obstacle:
+        """Track ``k``'s shape grown by ``steps`` growth steps, built (validated) once per
+        count: a few dozen at most, ``max_growth_m / growth_step_m``."""
+        shape = self._grown[k][steps] = _grown(self._shapes[k], steps * self.params.growth_step_m)
+        return shape
 
     def watchdog(self, t: float) -> WatchdogState:
         """Which tracks are stale or missing at ``t`` [s], and the command scale."""
-        t = _time("t", t)
-        stale, missing, oldest = [], [], 0.0
-        for key, track in self._tracks.items():
-            if track.t is None:
+        t = checked_time("t", t)
+        counts = _kernels.watch(self._states.t, t, self.params.stale_after_s)
+        return self._watchdog_state(t, *counts)
+
+    def _watchdog_state(
+        self, t: float, oldest: float, stale_count: int, missing_count: int
+    ) -> WatchdogState:
+        """The watchdog's state at ``t`` [s] from its counts (:func:`_kernels.watch`);
+        the stale and missing tracks are named only when there are any."""
+        p = self.params
+        if not stale_count and not missing_count:
+            return WatchdogState(1.0, (), (), oldest)
+        stale, missing = [], []
+        for key, newest in zip(self._ids, self._states.t.tolist(), strict=True):
+            if math.isnan(newest):
                 missing.append(key)
-                oldest = math.inf
-                continue
-            age = t - track.t
-            oldest = max(oldest, age)
-            if age > self.params.stale_after_s:
+            elif t - newest > p.stale_after_s:
                 stale.append(key)
-        scale = self.params.stale_command_scale if (stale or missing) else 1.0
-        return WatchdogState(scale, tuple(stale), tuple(missing), oldest)
+        return WatchdogState(p.stale_command_scale, tuple(stale), tuple(missing), oldest)
+
+
+_NO_TRACKS = np.zeros(0, dtype=np.int64)
+_NO_OBSERVATIONS = np.zeros((0, L.OBSERVATION_SIZE))  # read-only, as the joined rows
+_NO_OBSERVATIONS.flags.writeable = False
 
 
 def _grown(shape: Obstacle, growth: float) -> Obstacle:
-    """``shape`` with its margin-scaled semi-axes ``eta a`` grown by ``growth`` [m]."""
+    """``shape`` with its margin-scaled semi-axes ``eta a`` grown by ``growth`` [m] (the
+    arithmetic :func:`rwoa.tracking._kernels.snapshot` repeats in its rows)."""
     scaled = np.minimum(shape.axes * shape.margin + growth, AXIS_RANGE[1])
     return Obstacle(
         center=shape.center,
@@ -413,33 +396,19 @@ def _grown(shape: Obstacle, growth: float) -> Obstacle:
     )
 
 
-def _fuse(
-    prior: kf.Gaussian,
-    pose_innovation: np.ndarray,
-    pose_noise: np.ndarray,
-    rate: np.ndarray | None,
-    rate_sigma: float,
-) -> kf.Gaussian:
-    """The update with a pose innovation (3,), and the measured rate (3,) when given."""
-    if rate is None:
-        return kf.update(prior, pose_innovation, pose_noise, with_rate=False)
-    noise = np.zeros((6, 6))
-    noise[:3, :3] = pose_noise
-    noise[3:, 3:] = rate_sigma**2 * np.eye(3)
-    innovation = np.concatenate((pose_innovation, rate - prior.mean[3:]))
-    return kf.update(prior, innovation, noise, with_rate=True)
-
-
 class TrackedController:
     """A controller that takes observations instead of snapshots.
 
     ``step(q, t, observations, dt)`` fuses the observations (those that arrived since the
     last call) into ``tracker``, hands the tracker's snapshots at ``t`` to
-    ``controller.step(q, t, snapshots, dt)`` and scales the joint velocities by the
-    watchdog's command scale (module notes). The wrapped controller is unchanged: its
-    step, and its reference, see the snapshots only (when the watchdog slows the arm,
-    the controller's reference runs ahead of it and is re-anchored as for any tracking
-    error).
+    ``controller.step`` and scales the joint velocities by the watchdog's command scale
+    (module notes). A :class:`rwoa.control.WholeBodyController` (its own ``step``, not
+    one overridden or replaced) gets the packed snapshot
+    (``step(q, t, snapshot.obstacles, dt, rows=snapshot.rows)``), any other controller
+    ``rwoa.Obstacle`` s (``step(q, t, tracker.obstacles(t), dt)``). The wrapped controller
+    is unchanged: its step, and its reference, see the snapshots only (when the watchdog
+    slows the arm, the controller's reference runs ahead of it and is re-anchored as for
+    any tracking error).
 
     Attributes:
         controller: Anything with ``step(q, t, obstacles, dt)`` (and optionally
@@ -449,6 +418,8 @@ class TrackedController:
     """
 
     def __init__(self, controller: Any, tracker: Tracker) -> None:
+        from rwoa.control.controller import WholeBodyController
+
         if not callable(getattr(controller, "step", None)):
             raise InvalidInput("controller", controller, "an object with step(q, t, obstacles, dt)")
         if not isinstance(tracker, Tracker):
@@ -456,6 +427,7 @@ class TrackedController:
         self.controller = controller
         self.tracker = tracker
         self.last_watchdog: WatchdogState | None = None
+        self._packed_step = WholeBodyController.step  # the step that takes packed rows
 
     def reset(self) -> None:
         """Reset the controller (if it can) and forget every observation."""
@@ -468,10 +440,21 @@ class TrackedController:
         self, q: np.ndarray, t: float, observations: Iterable[Observation], dt: float
     ) -> np.ndarray:
         """The joint-velocity command (n,) for ``q`` at ``t`` [s] from the new observations."""
-        self.tracker.update_all(observations)
-        watchdog = self.tracker.watchdog(t)
-        self.last_watchdog = watchdog
-        command = np.asarray(self.controller.step(q, t, self.tracker.obstacles(t), dt), dtype=float)
+        tracker = self.tracker
+        try:
+            snapshot = tracker.packed(t, observations)
+        except InvalidInput as error:
+            if error.field == "t":  # the observations are fused; at a time whose
+                with suppress(InvalidInput):  # predictions overflow, the watchdog is set
+                    self.last_watchdog = tracker.watchdog(t)
+            raise
+        watchdog = self.last_watchdog = snapshot.watchdog
+        step = self.controller.step
+        if getattr(step, "__func__", None) is self._packed_step:  # not overridden
+            command = step(q, t, snapshot.obstacles, dt, rows=snapshot.rows)
+        else:
+            obstacles = tracker.as_obstacles(snapshot)
+            command = np.asarray(step(q, t, obstacles, dt), dtype=float)
         return command if watchdog.command_scale == 1.0 else command * watchdog.command_scale
 
 

@@ -95,7 +95,6 @@ def time_controller(
 class _Timed(NamedTuple):
     step: np.ndarray  # (steps,) [us] of the timed calls
     inputs: np.ndarray  # (steps,) [us] of making their inputs
-    made: list  # (warmup + steps,) the inputs, in order (if kept)
 
 
 def _timed_steps(
@@ -106,13 +105,12 @@ def _timed_steps(
     steps: int,
     warmup: int,
     dt: float,
-    keep: bool = False,
 ) -> _Timed:
     """``step(q, t, inputs(t), dt)`` at ``t = k dt`` with the arm following its command
     (kinematic integration), ``steps`` timed calls after ``warmup`` untimed ones; the
-    inputs are made before each call, timed apart, and kept if ``keep``."""
+    inputs are made before each call, timed apart."""
     q = q0.copy()
-    times, made_us, made = np.empty(steps), np.empty(steps), []
+    times, made_us = np.empty(steps), np.empty(steps)
     for k in range(warmup + steps):
         t = k * dt
         start = time.perf_counter_ns()
@@ -123,10 +121,8 @@ def _timed_steps(
         if k >= warmup:
             times[k - warmup] = elapsed / 1e3
             made_us[k - warmup] = (middle - start) / 1e3
-        if keep:
-            made.append(given)
         q = np.clip(q + dq * dt, robot.q_lower, robot.q_upper)
-    return _Timed(times, made_us, made)
+    return _Timed(times, made_us)
 
 
 FEED_DELAY_S = 0.02
@@ -186,12 +182,15 @@ def time_tracked_controller(
     tracked = TrackedController(controller, Tracker(shapes))
     tracked.reset()
     run = _timed_steps(
-        robot, tracked.step, lambda t: feed_observations(moving, t), q0, steps, warmup, dt, True
+        robot, tracked.step, lambda t: feed_observations(moving, t), q0, steps, warmup, dt
     )
     tracker = Tracker(shapes)
     alone = np.empty(steps)
-    for k, observations in enumerate(run.made):
+    for k in range(warmup + steps):
         t = k * dt
+        # the same observations made again: kept from the first pass, 10^5 of them made
+        # the garbage collector's full passes 85 ms long in the steps they fell in
+        observations = feed_observations(moving, t)
         start = time.perf_counter_ns()
         tracker.packed(t, observations)  # as the step: fusion, snapshot and watchdog
         elapsed = time.perf_counter_ns() - start

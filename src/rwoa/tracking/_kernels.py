@@ -1,7 +1,8 @@
 """Compiled (numba) parts of :mod:`rwoa.tracking.tracker`: the fusion of a batch of
 observations into the tracks' filters, and the prediction of every track to a control
-time as obstacle rows. One call each per control step: the former per-track numpy code
-spent most of its 0.1-0.2 ms per track in the overhead of small array operations.
+time as obstacle rows, and the two in one call (a control cycle's). The former
+per-track numpy code spent most of its 0.1 ms per track and step in the overhead of
+small array operations.
 
 The filter arithmetic is :mod:`rwoa.tracking.filter`'s (compiled, called from here), the
 SO(3) log :func:`rwoa.rotations.log_so3_array`'s. The track state is a

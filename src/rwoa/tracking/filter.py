@@ -75,8 +75,9 @@ def predict_into(
     s2 = acceleration_noise * acceleration_noise
     g = abs(h)  # noise never shrinks
     position, cross, rate = s2 * g**3 / 3.0, s2 * g**2 / 2.0, s2 * g
-    # the blocks' loops hold no branches: numba then prunes the reference counts of the
-    # arrays of an inlined call, which a branch inside it keeps (70 ns a call, measured)
+    # the blocks' loops hold no branches: numba then prunes the reference counts of an
+    # inlined call's arrays, which a branch inside it keeps (measured with 9 arrays: 73 ns
+    # a call with a branch, 8 ns without)
     for i in range(3):
         for j in range(3):
             u, v = i + 3, j + 3

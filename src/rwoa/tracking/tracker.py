@@ -28,14 +28,17 @@ often without velocity. A :class:`Tracker` keeps one track per obstacle:
    a track with no data has no snapshot and the arm stops. The controller is never
    blind: either every track is fresh, or the arm slows to the stated scale.
 
-The filters of all tracks are arrays, fused and predicted by two compiled calls per
-control step (:mod:`rwoa.tracking._kernels`): :meth:`Tracker.update_all` fuses a batch
-of observations (their rows, ``Observation.row``), :meth:`Tracker.packed` predicts every
-track to ``t`` as obstacle rows (:class:`rwoa.tracking.snapshot.PackedSnapshot`), which
-``WholeBodyController.step(q, t, snapshot.obstacles, dt, rows=snapshot.rows)`` takes
-without an ``rwoa.Obstacle`` built. :meth:`Tracker.obstacles` gives the same snapshots
-as ``rwoa.Obstacle`` s (each margin growth's shape validated once, a snapshot its
-``with_pose``: about 25 us each). :class:`TrackedController` takes observations and
+The filters of all tracks are arrays, fused and predicted by compiled calls
+(:mod:`rwoa.tracking._kernels`): :meth:`Tracker.update_all` fuses a batch of observations
+(their rows, ``Observation.row``), :meth:`Tracker.packed` predicts every track to ``t``
+as obstacle rows (:class:`rwoa.tracking.snapshot.PackedSnapshot`, with the watchdog),
+which ``WholeBodyController.step(q, t, snapshot.obstacles, dt, rows=snapshot.rows)``
+takes without an ``rwoa.Obstacle`` built; ``packed(t, observations)`` does both in one
+call (the control cycle's: 10 tracks, one full observation each, 19 us median on the
+2-core project machine, where the numpy tracker took 1.1 ms; ``rwoa bench latency``
+with ``tracked``). :meth:`Tracker.obstacles` gives the same snapshots as
+``rwoa.Obstacle`` s (each margin growth's shape validated once, a snapshot its
+``with_pose``: 6 us each there). :class:`TrackedController` takes observations and
 feeds a controller through a tracker (the packed path for a ``WholeBodyController``).
 """
 

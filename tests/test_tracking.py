@@ -447,6 +447,31 @@ def _observed(track_id: int, moving, stamp: float) -> Observation:
     )  # fmt: skip
 
 
+def test_the_views_serve_the_exact_distances(panda) -> None:
+    """Coal's distances (the fallback of the compiled evaluation) read the views' poses
+    and shapes as they read the rwoa.Obstacle snapshots'."""
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
+    ball = Obstacle(center=[0.0, 0.0, 0.0], axes=[0.06, 0.05, 0.08], powers=[1, 1, 2])
+    tracker = Tracker([SHAPE, ball])
+    ee = panda.ee_position(q0)
+    tracker.update_all(
+        [
+            Observation(0, 0.0, ee + [0.2, 0.0, 0.0], exp_so3([0.3, 0.0, 0.1]), [0.1, 0, 0]),
+            Observation(1, 0.0, ee + [0.0, -0.15, 0.05], None, None, [0.0, 0.0, 1.0]),
+        ]
+    )
+    views = tracker.packed(0.05).obstacles
+    obstacles = tracker.obstacles(0.05)
+    exact = panda.evaluate_exact(q0, views, 0.5, pairs=True)
+    expected = panda.evaluate_exact(q0, obstacles, 0.5, pairs=True)
+    assert exact.pairs and len(exact.pairs) == len(expected.pairs)
+    for a, b in zip(exact.pairs, expected.pairs, strict=True):
+        assert a.distance == b.distance and a.obstacle_index == b.obstacle_index
+    moved = views[0].with_pose(ee, np.eye(3), np.zeros(3), np.zeros(3))
+    assert moved.shape_key == SHAPE.shape_key
+    np.testing.assert_array_equal(moved.center, ee)
+
+
 def test_controller_rows_must_be_obstacle_rows(panda) -> None:
     from rwoa.control import make_controller
     from rwoa.ds import LinearDS

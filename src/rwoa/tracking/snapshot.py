@@ -6,8 +6,9 @@ obstacle for what the controller reads from an obstacle besides its row.
 builds no :class:`rwoa.Obstacle` at all. The robot's distances read an obstacle's true
 shape (``shape_key``, ``axes``, ``powers``) and, where coal answers a pair (deep
 contact, or a robot without the compiled evaluation), its pose (``center``,
-``rotation``); the velocity-damper peer reads ``point_velocity``. The margins are in the
-rows only (``Tracker.obstacles`` builds the snapshots as ``rwoa.Obstacle`` s).
+``rotation``); the velocity-damper peer reads ``point_velocity``, ``predictive`` on a robot
+without the compiled evaluation ``with_pose``. The margins are in the rows only
+(``Tracker.obstacles`` builds the snapshots as ``rwoa.Obstacle`` s).
 """
 
 from __future__ import annotations
@@ -78,6 +79,19 @@ class TrackedObstacle:
             self.center, self.rotation, self.linear_velocity, self.angular_velocity
         )
         return posed.point_velocity(x)
+
+    def with_pose(
+        self,
+        center: np.ndarray,
+        rotation: np.ndarray,
+        linear_velocity: np.ndarray,
+        angular_velocity: np.ndarray,
+        orientation: np.ndarray | None = None,
+    ) -> Obstacle:
+        """The track's shape at another pose (``Obstacle.with_pose``; ``predictive``'s
+        extrapolated copies on a robot without the compiled evaluation)."""
+        shape = self.shape
+        return shape.with_pose(center, rotation, linear_velocity, angular_velocity, orientation)
 
 
 class WatchdogState(NamedTuple):

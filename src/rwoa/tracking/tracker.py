@@ -335,7 +335,7 @@ class Tracker:
         """A snapshot of this tracker as ``rwoa.Obstacle`` s, their rows equal to its
         rows: each track's shape with its margin grown by the snapshot's growth steps
         (built, validated, once per count) at the packed pose (``with_pose``: about 6 us
-        each on the 2-core project machine, the packed snapshot's 10 tracks in 0.5 us)."""
+        each on the 2-core project machine; 10 tracks' obstacles(t) 64 us, packed 7 us)."""
         index, grown = self._index, self._grown
         obstacles = []
         for key, count, view in zip(

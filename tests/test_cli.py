@@ -217,3 +217,17 @@ def test_bench_oracle_draws_the_family_it_is_given(tmp_path: Path):
     rows = list(csv.DictReader((out / "oracle.csv").open()))
     assert [row["category"] in HUMAN_CATEGORIES for row in rows] == [True]
     assert float(rows[0]["budget_s"]) == 1.0
+
+
+def test_bench_latency_tracked_times_the_tracker_with_the_step(tmp_path):
+    path = tmp_path / "latency.json"
+    code = main(
+        ["bench", "latency", "--tracked", "--obstacles", "3", "--steps", "2000",
+         "--warmup", "20", "--json", str(path)]
+    )  # fmt: skip
+    assert code == 0
+    result = json.loads(path.read_text())
+    assert result["tracked"] is True
+    row = result["results"][0]
+    assert row["obstacles"] == 3
+    assert 0 < row["tracker_median_us"] < row["median_us"] <= row["p99_us"]

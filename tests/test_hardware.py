@@ -229,6 +229,17 @@ def test_scripted_feed_waits_at_the_start_then_plays_the_motion():
     np.testing.assert_allclose(later[0].linear_velocity, [0.0, 0.3, 0.0], atol=1e-9)
 
 
+def test_scripted_feed_spreads_its_obstacles_over_the_period():
+    from rwoa.scenario_run import load
+
+    scenario = load("cell_fr3_10")
+    feed = ScriptedFeed(scenario.obstacles, rate_hz=100.0)
+    feed.start(0.0)
+    counts = [len(feed.poll(k * 1e-3)) for k in range(1000)]  # 1 s of 1 kHz cycles
+    assert max(counts) == 1  # one 30 us observation a cycle at most
+    assert sum(counts) == pytest.approx(10 * 100, abs=10)  # every obstacle at 100 Hz
+
+
 # --- the cycle against a perfect robot --------------------------------------------------------
 def _loop(method: str = "rwoa", every: int = 1, source=None, **settings):
     from rwoa.hardware.drive import build_loop

@@ -9,7 +9,8 @@ clock the tracker and the controller see.
 Two feeds are shipped:
 
 * :class:`ScriptedFeed` plays a scenario's obstacle motions in wall-clock time (demos,
-  tests): at ``rate_hz`` it measures every obstacle exactly, at the time of the poll.
+  tests): at ``rate_hz`` it measures every obstacle exactly, at the time of the poll, the
+  N obstacles spread over the period (obstacle j at phase j / N).
   Before :meth:`ScriptedFeed.begin` (the scenario's start) the obstacles wait at their
   starting poses.
 * :class:`NetworkFeed` subscribes to a ZeroMQ PUB socket (``tcp://HOST:PORT``) that any
@@ -124,10 +125,14 @@ class ScriptedFeed:
         self.period_s = 1.0 / float(rate_hz)
         self.stats = FeedStats()
         self.begin_s: float | None = None  # drive time of the scenario's t = 0
-        self._next_s = -math.inf
+        # obstacle j is measured at phase j / N of the period: one observation a cycle
+        # (about 30 us to build and validate each) instead of N in one cycle
+        count = max(len(self.obstacles), 1)
+        self._offset_s = np.arange(len(self.obstacles)) * self.period_s / count
+        self._next_s = np.full(len(self.obstacles), -math.inf)
 
     def start(self, origin_unix_s: float) -> None:
-        self._next_s = -math.inf
+        self._next_s[:] = -math.inf
 
     def begin(self, now: float) -> None:
         """The scenario starts at drive time ``now``: the obstacles start moving."""
@@ -138,18 +143,24 @@ class ScriptedFeed:
         return 0.0 if self.begin_s is None else now - self.begin_s
 
     def poll(self, now: float) -> list[Observation]:
-        if now < self._next_s:
+        due = np.flatnonzero(self._next_s <= now + 1e-6)  # 1 us: times on the cycle grid
+        if due.size == 0:
             return []
-        due = self._next_s if self._next_s > now - self.period_s else now  # no catching up
-        self._next_s = due + self.period_s
         t = self.scenario_time(now)
         moving = self.begin_s is not None
         observations = []
-        for name, obstacle in zip(self.names, self.obstacles, strict=True):
-            state = obstacle.motion.state(t)
+        for j in due.tolist():
+            if self._next_s[j] == -math.inf:  # first poll: stagger from here
+                self._next_s[j] = now + self._offset_s[j]
+                if self._offset_s[j] > 0.0:
+                    continue
+            # the next one a period on, without catching up after a late poll
+            following = self._next_s[j] + self.period_s
+            self._next_s[j] = following if following > now + 1e-6 else now + self.period_s
+            state = self.obstacles[j].motion.state(t)
             observations.append(
                 Observation(
-                    name,
+                    self.names[j],
                     now,
                     state.center,
                     state.rotation if state.orientation is None else state.orientation,

@@ -22,6 +22,12 @@ def add_parser(subparsers: Subparsers) -> None:
     p.add_argument("--warmup", type=int, default=200, help="untimed warm-up steps")
     p.add_argument("--method", choices=METHOD_CHOICES, default="rwoa", help="controller")
     p.add_argument("--seed", type=int, default=0, help="seed of the obstacle layout")
+    p.add_argument(
+        "--tracked",
+        action="store_true",
+        help="time the tracker plus the step (TrackedController, one observation per "
+        "obstacle per step, as a feed delivers them): the cost of one drive cycle",
+    )
     p.add_argument("--json", required=True, help="output JSON file")
     p.add_argument("--plot", default=None, help="log-log PNG (default: next to the JSON)")
     p.set_defaults(func=cmd_bench_latency)
@@ -48,6 +54,7 @@ def cmd_bench_latency(args: argparse.Namespace) -> int:
         json_path=args.json,
         plot_path=args.plot,
         seed=args.seed,
+        tracked=args.tracked,
     )
     print_latency(result)
     return 0

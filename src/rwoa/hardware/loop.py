@@ -199,10 +199,12 @@ class DriveLoop:
     def warm_up(
         self, rehearsal: Sequence[Any] = (), rehearsal_s: float = 5.0, steps: int = 12
     ) -> None:
-        """Run the tracked controller before the motion, then forget it all, so that
-        nothing compiles (or loads from numba's cache) inside the motion: the first
-        step compiled for 1.9 s (1914 missed cycles), and the first step with a near
-        pair of ``predictive`` loaded a kernel for 3-4 ms.
+        """Run the tracked controller and the shaper before the motion, then forget it
+        all, so that nothing compiles (or loads from numba's cache) inside the motion:
+        the first step compiled for 1.9 s (1914 missed cycles), the first step with a
+        near pair of ``predictive`` loaded a kernel for 3-4 ms, the shaper's first cycle
+        2.9 ms, a tracker call of its own in the wait 9.4 ms (it now uses the tracked
+        controller's).
 
         Two parts: ``steps`` steps at ``q0`` with every track observed first 2 m above
         the EE, then closer to it; then a rehearsal of ``rehearsal_s`` [s] of the
@@ -242,6 +244,8 @@ class DriveLoop:
             pass
         self.controller.reset()
         self._prepare()
+        self.shaper.step(np.zeros(self.shaper.dof))  # its kernel, loaded from numba's cache
+        self.shaper.reset()
 
     def _prepare(self) -> None:
         """The strategy's one-off work for the goal (``prepare``, e.g. ``predictive``'s
@@ -296,8 +300,7 @@ class DriveLoop:
         if phase == MOVE:
             self._move_target(q, now)
         elif phase == WAIT:
-            self.tracker.update_all(observations)
-            self._wait(now)
+            self._wait(now, observations)
         elif phase == RUN:
             self._pending.extend(observations)
             if self._cycle_in_run % self.settings.every == 0:
@@ -375,9 +378,10 @@ class DriveLoop:
                 error = float(np.max(np.abs(self.q0 - q)))
                 self._stop(f"the arm did not reach the start (off by {error:.4f} rad)")
 
-    def _wait(self, now: float) -> None:
+    def _wait(self, now: float, observations: Sequence[Any]) -> None:
         self._target[:] = 0.0
-        watchdog = self.tracker.watchdog(now)
+        # the tracked controller's own compiled call (warmed up): fuse, snapshot, watchdog
+        watchdog = self.tracker.packed(now, observations).watchdog
         if not watchdog.missing and not watchdog.stale:
             self._begin_run(now)
         elif now - self._phase_start_s > self.settings.feed_timeout_s:

@@ -8,8 +8,8 @@ the ``O_T_EE`` it reports, so a wrong robot model is refused before anything mov
 joint-velocity control in joint-impedance mode and runs a :class:`~rwoa.hardware.loop.
 DriveLoop`: per cycle ``readOnce`` (which blocks until the robot's next state, holding the
 GIL), the loop's command, ``writeOnce``; ``motion_finished`` once the loop has braked to
-rest. Python's garbage collector is off during the motion (a collection can take
-milliseconds). Ctrl-C (SIGINT) during the motion asks the loop for a smooth stop; a second Ctrl-C
+rest. Python's garbage collector is run once before the motion and left on (off, it
+stalled the loop; see ``run_motion``). Ctrl-C (SIGINT) during the motion asks the loop for a smooth stop; a second Ctrl-C
 is handled the same way (the motion must end at rest). Every libfranka error reaches the
 caller as a :class:`DriveError` with one line that names the error and what to do.
 """
@@ -151,9 +151,10 @@ def run_motion(
 
     signal.signal(signal.SIGINT, interrupted)
     velocities = pylibfranka.JointVelocities
-    gc.collect()  # no collector pause inside the motion: it is switched off until the end
-    collecting = gc.isenabled()
-    gc.disable()
+    # collect now; the collector stays on as it is. Switched off, or with gc.freeze()
+    # before the motion, it stalled a cycle 4-6 ms every ~9 s on cell_fr3_10 with rwoa
+    # (22-32 missed cycles); left on: no stall, 0 missed
+    gc.collect()
     try:
         control = connection.start_joint_velocity_control(pylibfranka.ControllerMode.JointImpedance)
         while True:
@@ -173,8 +174,6 @@ def run_motion(
     except Exception as error:  # a libfranka error: the robot has stopped the motion
         loop.record_error(error_line(error, host))
     finally:
-        if collecting:
-            gc.enable()
         signal.signal(signal.SIGINT, previous)
         loop.source.close()
     try:

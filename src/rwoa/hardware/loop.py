@@ -105,27 +105,37 @@ class DriveSettings:
                 raise InvalidInput(name, value, f"a number in [{low:g}, {high:g}]")
 
 
+def _touched(shape: int | tuple[int, ...], dtype: type = float) -> np.ndarray:
+    """A zero array whose memory is written now. ``np.zeros`` maps pages that the kernel
+    fills on their first write, in the motion: a 2 MB huge page of ``observed_center``
+    every 8738 rows (240 bytes a row with 10 tracks) stalled a cycle 4-5 ms."""
+    array = np.empty(shape, dtype=dtype)
+    array.fill(0)
+    return array
+
+
 class DriveLog:
-    """Preallocated per-cycle arrays (``capacity`` cycles, ``n`` joints, ``N`` tracks)."""
+    """Preallocated per-cycle arrays (``capacity`` cycles, ``n`` joints, ``N`` tracks),
+    their memory written before the motion (:func:`_touched`)."""
 
     def __init__(self, capacity: int, n: int, tracks: int) -> None:
         self.capacity = capacity
         self.count = 0
-        self.t = np.zeros(capacity)  # drive time at readOnce's return [s]
-        self.phase = np.zeros(capacity, dtype=np.int8)
-        self.q = np.zeros((capacity, n))  # reported joints [rad]
-        self.dq = np.zeros((capacity, n))  # reported velocities [rad/s]
-        self.dq_cmd = np.zeros((capacity, n))  # what was sent [rad/s]
-        self.dq_target = np.zeros((capacity, n))  # the controller's last target [rad/s]
-        self.robot_period_s = np.zeros(capacity)  # readOnce's duration [s]
-        self.period_ns = np.zeros(capacity, dtype=np.int64)  # readOnce to readOnce, wall
-        self.work_ns = np.zeros(capacity, dtype=np.int64)  # readOnce's return to the command
-        self.step_ns = np.zeros(capacity, dtype=np.int64)  # the tracked step (0: no step)
-        self.observed_center = np.zeros((capacity, tracks, 3))  # newest observation [m]
-        self.observed_quat = np.zeros((capacity, tracks, 4))
+        self.t = _touched(capacity)  # drive time at readOnce's return [s]
+        self.phase = _touched(capacity, dtype=np.int8)
+        self.q = _touched((capacity, n))  # reported joints [rad]
+        self.dq = _touched((capacity, n))  # reported velocities [rad/s]
+        self.dq_cmd = _touched((capacity, n))  # what was sent [rad/s]
+        self.dq_target = _touched((capacity, n))  # the controller's last target [rad/s]
+        self.robot_period_s = _touched(capacity)  # readOnce's duration [s]
+        self.period_ns = _touched(capacity, dtype=np.int64)  # readOnce to readOnce, wall
+        self.work_ns = _touched(capacity, dtype=np.int64)  # readOnce's return to the command
+        self.step_ns = _touched(capacity, dtype=np.int64)  # the tracked step (0: no step)
+        self.observed_center = _touched((capacity, tracks, 3))  # newest observation [m]
+        self.observed_quat = _touched((capacity, tracks, 4))
         self.observed_quat[..., 0] = 1.0
         # a feed message's measurement to the command that first used it [s]
-        self.latency_s = np.zeros(max(1, min(capacity * tracks, 1_000_000)))
+        self.latency_s = _touched(max(1, min(capacity * tracks, 1_000_000)))
         self.latency_count = 0
 
     def rows(self, start: int = 0) -> slice:

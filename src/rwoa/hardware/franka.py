@@ -9,9 +9,10 @@ joint-velocity control in joint-impedance mode and runs a :class:`~rwoa.hardware
 DriveLoop`: per cycle ``readOnce`` (which blocks until the robot's next state, holding the
 GIL), the loop's command, ``writeOnce``; ``motion_finished`` once the loop has braked to
 rest. Python's garbage collector is run once before the motion and left on (off, it
-stalled the loop; see ``run_motion``). Ctrl-C (SIGINT) during the motion asks the loop for a smooth stop; a second Ctrl-C
-is handled the same way (the motion must end at rest). Every libfranka error reaches the
-caller as a :class:`DriveError` with one line that names the error and what to do.
+stalled the loop; see ``run_motion``). Ctrl-C (SIGINT) during the motion asks the loop
+for a smooth stop; a second Ctrl-C is handled the same way (the motion must end at
+rest). Every libfranka error reaches the caller as a :class:`DriveError` with one line
+that names the error and what to do.
 """
 
 from __future__ import annotations

@@ -109,7 +109,7 @@ def _touched(shape: int | tuple[int, ...], dtype: type = float) -> np.ndarray:
     """A zero array whose memory is written now. ``np.zeros`` maps pages that the kernel
     fills on their first write, in the motion: a 2 MB huge page of ``observed_center``
     every 8738 rows (240 bytes a row with 10 tracks) stalled a cycle 4-5 ms."""
-    array = np.empty(shape, dtype=dtype)
+    array: np.ndarray = np.empty(shape, dtype=dtype)
     array.fill(0)
     return array
 
@@ -444,13 +444,18 @@ class DriveLoop:
         rows = log.rows()
         period_ms = log.period_ns[rows][1:] / 1e6
         robot_ms = log.robot_period_s[rows][1:] * 1e3
-        missed = int(np.sum(np.maximum(np.round(robot_ms) - 1, 0)))
+        missed_each = np.maximum(np.round(robot_ms) - 1, 0)  # row k + 1's gap
+        missed = int(np.sum(missed_each))
+        # ours: the cycle before the gap took longer than a cycle from readOnce to the command
+        overrun = log.work_ns[rows][:-1] > self.settings.period_s * 1e9
+        missed_own = int(np.sum(missed_each[overrun]))
         step_us = log.step_ns[rows][log.step_ns[rows] > 0] / 1e3
         work_us = log.work_ns[rows] / 1e3
         latency_ms = log.latency_s[: log.latency_count] * 1e3
         return {
             "cycles": int(log.count),
             "missed_cycles": missed,
+            "missed_cycles_after_own_overrun": missed_own,
             "cycle_period_ms": _summary(period_ms),
             "robot_period_ms": _summary(robot_ms),
             "controller_every": self.settings.every,

@@ -78,6 +78,13 @@ def _check_custom_strategy(stdout: str, out: Path) -> None:
     assert clearance > 0.0
 
 
+def _check_franka_obstacle_feed(stdout: str, out: Path) -> None:
+    found = re.search(r"sent (\d+) messages; received (\d+), accepted (\d+)", stdout)
+    assert found, stdout
+    sent, received, accepted = map(int, found.groups())
+    assert sent >= 100 and accepted == received and accepted >= 0.9 * sent
+
+
 CASES: dict[str, Case] = {
     "lasa_seds": Case(
         (
@@ -97,6 +104,11 @@ CASES: dict[str, Case] = {
     "xarm7_urdf": Case((), _check_xarm7_urdf),
     "panda_trajectory_npz": Case((), _check_panda_trajectory_npz),
     "custom_strategy": Case((), _check_custom_strategy),
+    # a Unix socket in the scratch directory: no network at all
+    "franka_obstacle_feed": Case(
+        ("--endpoint", "ipc://{out}/feed.ipc", "--seconds", "1", "--start-after", "0.3"),
+        _check_franka_obstacle_feed,
+    ),
 }
 
 DISCOVERED = sorted(p.stem for p in EXAMPLES.glob("*.py"))

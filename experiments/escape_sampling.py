@@ -14,7 +14,7 @@ scoring under ``ratio`` times the last command's is then used, in one of two way
 - ``bias``: the QP's objective gains ``weight |dq - dq_pick|^2``;
 - ``reference``: the predicted rows are linearized along the pick's trajectory instead.
 
-    python benchmarks/escape_sampling.py --variant {off,bias,reference} \
+    python experiments/escape_sampling.py --variant {off,bias,reference} \
         [--seeds 100:30,101:30,102:60] [--weight 0.3]
 
 prints collision-free / reached / both per seed (kinematic, the suite's default family)

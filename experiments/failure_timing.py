@@ -7,7 +7,7 @@ leave; "never" for an obstacle at constant velocity since the start). A method t
 extrapolates the obstacles' current velocities can only see a change of course once it
 has happened: a hit 0.15 s after one left that long to react.
 
-    python benchmarks/failure_timing.py [--family human] [--seeds 100:30,101:30]
+    python experiments/failure_timing.py [--family human] [--seeds 100:30,101:30]
         [--method predictive]
 
 ~2 min per 30 scenarios on the 2-core machine.

@@ -11,7 +11,7 @@ with ``--params``, with the given ``PredictiveParams`` fields instead. Each runs
 - the +-5 cm sweep of the obstacles' starts (kinematic; the 13 distinct cases of the 18:
   the unshifted case is counted once, not six times).
 
-    python benchmarks/paper_variants.py [--params JSON ...] [--json FILE]
+    python experiments/paper_variants.py [--params JSON ...] [--json FILE]
 
 e.g. ``--params '{"stop_distance": 0.04}' '{"barrier_rate": 10}'``. A diagnosis, not a
 figure to tune to: a robot's acceleration limits are not the controller's to change.

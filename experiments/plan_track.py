@@ -13,7 +13,7 @@ it, does what the local QP cannot. It is not real-time (the first step takes the
 search) and plans only once: a usable version re-plans from the current state in the
 background (docs/predictive.md).
 
-    python benchmarks/plan_track.py [--family human] [--scenarios 60] [--seed 0]
+    python experiments/plan_track.py [--family human] [--scenarios 60] [--seed 0]
         [--budget-s 5] [--baseline]
 
 runs the suite's scenarios in the kinematic simulator and prints, per scenario, the

@@ -13,7 +13,7 @@ rows.
 Not real-time as written (the re-plan runs inside the step); it tests whether
 re-planning does what one plan did not.
 
-    python benchmarks/replan_track.py [--family human] [--scenarios 60] [--first 0]
+    python experiments/replan_track.py [--family human] [--scenarios 60] [--first 0]
         [--seed 0] [--period-s 0.2] [--budget-s 0.3]
 
 prints per scenario the outcome and how many re-plans found a trajectory.

@@ -15,10 +15,10 @@ every segment, a later segment's weighted ``--future-weight`` (times its duratio
 first one's with ``--duration-weighted``). The present, self and floor rows act on
 ``v_0`` only. The QP (7 K variables) is built in numpy.
 
-    python benchmarks/segment_mpc.py [--reference {plan,hold}] [--future-weight 1]
+    python experiments/segment_mpc.py [--reference {plan,hold}] [--future-weight 1]
         [--duration-weighted] [--seeds 100:30,101:30] [--family default]
 
-prints what ``benchmarks/escape_sampling.py`` prints (the suite seeds, kinematic; the
+prints what ``experiments/escape_sampling.py`` prints (the suite seeds, kinematic; the
 paper's scenario; the sweep). The measured results and why it is not kept are in
 docs/predictive.md ("Tried and not kept").
 """

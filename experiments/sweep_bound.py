@@ -21,7 +21,7 @@ What it shows and what not: a clearance of ``c < 0`` from every start is evidenc
 no motion within the limits clears obstacle 2 in that case, since every controller's
 motion is a candidate of the relaxation. It is not a proof: the optimizer is local.
 
-    python benchmarks/sweep_bound.py [--cases o2y+,o2x+,o2z-,center] [--starts 20]
+    python experiments/sweep_bound.py [--cases o2y+,o2x+,o2z-,center] [--starts 20]
         [--accel-scale 1] [--bin-s 0.05] [--json FILE]
 
 ~1 min per start and case on the 2-core machine (``--bin-s 0.02``).

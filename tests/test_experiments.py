@@ -1,4 +1,4 @@
-"""The diagnosis scripts under benchmarks/ that docs/predictive.md cites: the sweep's
+"""The experiments (experiments/, README.md there) that docs/predictive.md cites: the sweep's
 distinct cases and the sampled escape's rollouts, so that the figures they printed can
 be made again."""
 
@@ -16,17 +16,17 @@ from rwoa.modulation import obstacle_rows
 from rwoa.obstacles import Obstacle
 from rwoa.robot import load_robot
 
-BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
+EXPERIMENTS = Path(__file__).resolve().parent.parent / "experiments"
 Q_READY = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
 
 
 @pytest.fixture(scope="module")
 def scripts():
-    sys.path.insert(0, str(BENCHMARKS))
+    sys.path.insert(0, str(EXPERIMENTS))
     try:
         yield importlib.import_module("paper_variants"), importlib.import_module("escape_sampling")
     finally:
-        sys.path.remove(str(BENCHMARKS))
+        sys.path.remove(str(EXPERIMENTS))
 
 
 @pytest.fixture(scope="module")
@@ -83,11 +83,11 @@ def test_escape_leaves_static_obstacles_to_the_qp(scripts, panda):
 
 
 def _script(name: str):
-    sys.path.insert(0, str(BENCHMARKS))
+    sys.path.insert(0, str(EXPERIMENTS))
     try:
         return importlib.import_module(name)
     finally:
-        sys.path.remove(str(BENCHMARKS))
+        sys.path.remove(str(EXPERIMENTS))
 
 
 def test_plan_track_plans_from_the_arm_to_the_goal_posture(panda):

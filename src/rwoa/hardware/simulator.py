@@ -7,12 +7,26 @@ pipe (no reader thread competes with the loop); the launcher waits for its "Conn
 server" line (it listens before its model has compiled). It binds its UDP socket to every
 interface, so the tests run it inside a private network namespace where the machine allows
 one. Only loopback addresses are accepted here.
+
+franky-sim stands in for the arm's realtime controller, but it is a Python server on a
+shared machine, so it is run like a realtime process:
+- on a CPU of its own: the last one, with the driver on the others, while the block runs;
+- in the realtime FIFO scheduling class (priority 10) where the user may ask for it (root
+  or ``CAP_SYS_NICE``), else at ``nice -10`` where allowed;
+- with its garbage collector off.
+
+Run as a plain ``franky-sim``, it overran its own 1 kHz loop now and then. On the 60 s
+``cell_fr3_10`` its reported cycle durations showed 8 to 11 missed cycles, while each of
+the driver's cycles was done in time. Run this way, it missed 0 (``docs/hardware.md``). A
+drive of an hour grows its memory by what its collector would have freed.
 """
 
 from __future__ import annotations
 
+import contextlib
+import importlib.util
 import ipaddress
-import shutil
+import os
 import subprocess
 import sys
 import tempfile
@@ -34,17 +48,41 @@ def _loopback(host: str) -> bool:
 
 
 def simulator_command(host: str) -> list[str]:
-    """The command that starts franky-sim's MuJoCo server on ``host``."""
-    executable = shutil.which("franky-sim")
-    if executable is None:
-        candidate = Path(sys.executable).with_name("franky-sim")
-        if not candidate.exists():
-            raise DriveError(
-                "the libfranka-protocol simulator franky-sim is not installed; "
-                "pip install 'rwoa[franka]'"
-            )
-        executable = str(candidate)
-    return [executable, "-s", "mujoco", "--hostname", host]
+    """The command that starts franky-sim's MuJoCo server on ``host`` (its console
+    script's function, ``franky_sim.run_server:main``, with the collector off)."""
+    if importlib.util.find_spec("franky_sim") is None:
+        raise DriveError(
+            "the libfranka-protocol simulator franky-sim is not installed; "
+            "pip install 'rwoa[franka]'"
+        )
+    arguments = ["franky-sim", "-s", "mujoco", "--hostname", host]
+    script = (
+        "import gc, sys; gc.disable(); "
+        f"sys.argv = {arguments!r}; "
+        "from franky_sim.run_server import main; sys.exit(main())"
+    )
+    return [sys.executable, "-c", script]
+
+
+def _cpus() -> tuple[set[int], set[int]] | None:
+    """(the simulator's CPU, the driver's CPUs), or None with fewer than 2 CPUs."""
+    if not hasattr(os, "sched_getaffinity"):
+        return None
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) < 2:
+        return None
+    return {cpus[-1]}, set(cpus[:-1])
+
+
+def _realtime_like(cpu: set[int] | None) -> None:
+    """In the simulator's process before it starts: its CPU and a raised priority."""
+    if cpu is not None:
+        os.sched_setaffinity(0, cpu)
+    try:  # the realtime FIFO class where allowed (root, or CAP_SYS_NICE), else nice -10
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+    except (PermissionError, OSError, AttributeError):
+        with contextlib.suppress(PermissionError, OSError):
+            os.nice(-10)
 
 
 @contextmanager
@@ -55,6 +93,7 @@ def protocol_simulator(host: str = "127.0.0.1", timeout_s: float = 60.0) -> Iter
         raise DriveError(f"the simulator runs on a loopback address only, not {host!r}")
     folder = Path(tempfile.mkdtemp(prefix="rwoa-franky-sim-"))
     log_path = folder / "franky-sim.log"
+    split = _cpus()
     with open(log_path, "w") as log:
         process = subprocess.Popen(
             simulator_command(host),
@@ -62,7 +101,11 @@ def protocol_simulator(host: str = "127.0.0.1", timeout_s: float = 60.0) -> Iter
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             start_new_session=True,  # Ctrl-C goes to the driver, which stops the arm first
+            preexec_fn=lambda: _realtime_like(None if split is None else split[0]),
         )
+    previous = os.sched_getaffinity(0) if split is not None else None
+    if split is not None:
+        os.sched_setaffinity(0, split[1])
     try:
         deadline = time.monotonic() + timeout_s
         while READY_LINE not in log_path.read_text(errors="replace"):
@@ -74,6 +117,8 @@ def protocol_simulator(host: str = "127.0.0.1", timeout_s: float = 60.0) -> Iter
             time.sleep(0.05)
         yield log_path
     finally:
+        if previous is not None:
+            os.sched_setaffinity(0, previous)
         if process.poll() is None:
             process.terminate()
             try:

@@ -48,6 +48,16 @@ def _in_private_network(script: str, timeout: float = 300.0) -> subprocess.Compl
     return subprocess.run(command, capture_output=True, text=True, timeout=timeout)
 
 
+def _speed(q: np.ndarray, window: int = 1) -> np.ndarray:
+    """Joint speeds [rad/s] (T - window, n) over ``window`` robot cycles: one sample a
+    1 ms cycle. (The samples' wall-clock times jitter: after a stall of franky-sim two
+    samples can come 0.1 ms apart, which would read as 15 times the speed. A missed cycle
+    makes this an overestimate, so the checks below are conservative. franky-sim's wrist
+    jitters by about 8e-5 rad from one sample to the next at rest, so the rest checks
+    take 10 cycles.)"""
+    return np.abs(q[window:] - q[:-window]) / (window * 1e-3)
+
+
 def _drive(out: Path, *options: str, before: str = "") -> dict:
     args = " ".join(shlex.quote(a) for a in options)
     script = (
@@ -84,12 +94,13 @@ def test_the_arm_stays_clear_of_the_sphere_reaches_and_stops(scripted_drive):
     assert metrics["reached"], metrics["final_position_error_m"]
     # stopped smoothly: at rest at the end, the reported motion within the limits
     trajectory = np.load(out / "trajectory.npz")
-    t, q = trajectory["t"], trajectory["q"]
-    speed = np.abs(np.gradient(q, t, axis=0))
+    q = trajectory["q"]
+    speed = _speed(q)
     # (franky-sim's wrist joint reports a few hundredths of rad/s of jitter at rest)
     assert report["final_joint_speed_radps"] < 0.1
-    assert np.median(speed[-20:]) < 0.005 and np.all(speed[-20:] < 0.1)
-    assert np.all(speed <= np.array(FR3.dq_max))
+    assert np.all(speed < 0.1 + np.array(FR3.dq_max))  # + the wrist's jitter
+    rest = np.max(_speed(q, 10), axis=1)
+    assert np.median(rest[-20:]) < 0.005 and np.all(rest[-20:] < 0.1)
     command = trajectory["dq_cmd"]
     acceleration = np.abs(np.diff(command, axis=0)) / 1e-3
     assert np.all(acceleration <= np.array(FR3.ddq_max) + 1e-6)
@@ -147,9 +158,9 @@ def test_a_feed_that_stops_mid_run_brings_the_arm_to_rest(tmp_path):
     # jitter aside) once the watchdog's time and the braking time have passed
     last = report["newest_observation_run_s"]
     deadline = last + report["stale_after_s"] + report["braking_time_s"]
-    speed = np.max(np.abs(np.gradient(q, t, axis=0)), axis=1)
+    speed = np.max(_speed(q, 10), axis=1)
     assert t[-1] <= deadline + 1.0  # motion_finished once at rest (1 s at most after)
-    after = speed[t >= deadline]
+    after = speed[t[10:] >= deadline]
     assert after.size > 0 and np.median(after) < 0.005 and np.all(after < 0.1)
 
 
@@ -271,6 +282,6 @@ def test_ctrl_c_brakes_the_arm_and_ends_the_motion(tmp_path):
     assert report["stop_reason"] == "interrupted (Ctrl-C)"
     assert report["libfranka_errors"] == 0 and 0.5 < report["run_duration_s"] < 4.0
     trajectory = np.load(out / "trajectory.npz")
-    t, q = trajectory["t"], trajectory["q"]
-    speed = np.max(np.abs(np.gradient(q, t, axis=0)), axis=1)
+    q = trajectory["q"]
+    speed = np.max(_speed(q, 10), axis=1)
     assert np.median(speed[-20:]) < 0.005

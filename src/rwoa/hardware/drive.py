@@ -19,6 +19,7 @@ tuned and measured at; its step, about 0.35 ms, still fits one cycle). See
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from contextlib import nullcontext
 from pathlib import Path
@@ -182,9 +183,9 @@ def build_loop(
         source = NetworkFeed(obstacles, names)
     else:
         source = obstacles
-    base = DriveSettings() if settings is None else settings
-    settings = DriveSettings(
-        **{**base.__dict__, "every": default_every(method) if every is None else every}
+    settings = dataclasses.replace(
+        DriveSettings() if settings is None else settings,
+        every=default_every(method) if every is None else every,
     )
     shaper = CommandShaper(
         limits.dq_max, limits.ddq_max, limits.dddq_max, settings.period_s, settings.limit_fraction

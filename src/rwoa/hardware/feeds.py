@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from collections.abc import Hashable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -336,11 +335,6 @@ class NetworkFeed:
         if self._socket is not None:
             self._socket.close(0)
             self._socket = None
-
-
-def now_unix() -> float:
-    """The Unix time [s] that feed messages are stamped with."""
-    return time.time()
 
 
 __all__ = [

@@ -20,7 +20,6 @@ from __future__ import annotations
 import gc
 import signal
 import time
-from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
@@ -118,7 +117,6 @@ def run_motion(
     loop: DriveLoop,
     model: RobotModel,
     host: str,
-    on_cycle: Callable[[], None] | None = None,
 ) -> MotionResult:
     """Run ``loop`` on the connected robot (module notes)."""
     import pylibfranka
@@ -170,8 +168,6 @@ def run_motion(
                 control.writeOnce(message)
                 break
             control.writeOnce(message)
-            if on_cycle is not None:
-                on_cycle()
     except Exception as error:  # a libfranka error: the robot has stopped the motion
         loop.record_error(error_line(error, host))
     finally:

@@ -138,8 +138,9 @@ class DriveLog:
         self.latency_s = _touched(max(1, min(capacity * tracks, 1_000_000)))
         self.latency_count = 0
 
-    def rows(self, start: int = 0) -> slice:
-        return slice(start, self.count)
+    def rows(self) -> slice:
+        """The rows written so far."""
+        return slice(0, self.count)
 
 
 class DriveLoop:
@@ -297,12 +298,7 @@ class DriveLoop:
         else:
             log.count += 1
         observations = self.source.poll(now)
-        if observations:
-            self.newest_observation_s = max(self.newest_observation_s, observations[-1].t)
-            self._observed(row, observations)
-        elif row > 0:
-            log.observed_center[row] = log.observed_center[row - 1]
-            log.observed_quat[row] = log.observed_quat[row - 1]
+        self._observed(row, observations)
         if self._stop_requested is not None and self.phase != STOP:
             self._stop(self._stop_requested)
         step_ns = 0
@@ -338,11 +334,14 @@ class DriveLoop:
         return command, finished
 
     def _observed(self, row: int, observations: Sequence[Any]) -> None:
+        """Log row ``row``'s newest observed poses: the last row's, updated by
+        ``observations``."""
         log = self.log
         if row > 0:
             log.observed_center[row] = log.observed_center[row - 1]
             log.observed_quat[row] = log.observed_quat[row - 1]
         for observation in observations:
+            self.newest_observation_s = max(self.newest_observation_s, observation.t)
             index = self._track_index.get(observation.track_id)
             if index is None:
                 continue
